@@ -1,0 +1,5 @@
+"""wallfollow: Hoare's Sarsa(λ) wall follower, reproduced on a fast Stage-compatible simulator."""
+
+from __future__ import annotations
+
+__version__ = "0.1.0"
