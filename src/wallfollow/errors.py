@@ -1,4 +1,4 @@
-"""The project's one error type: anything a user can get wrong raises it, and the CLI prints it in one line."""
+"""The project's one error type: whatever a user can get wrong raises it; the CLI prints it in one line."""
 
 from __future__ import annotations
 

@@ -1,0 +1,621 @@
+"""The only numba module: ray casting, footprint collision, batched kinematics and range classes.
+
+Kernels do arithmetic on arrays and scalars only; the plain-Python wrappers in ``grid``, ``laser`` and
+``world`` validate, allocate and document. Every kernel takes N robots (arrays of poses).
+
+Grid conventions shared by every kernel: ``occupied[iy, ix]`` is True for an obstacle cell; cell (ix, iy)
+covers x in [origin_x + ix*res, origin_x + (ix+1)*res) and likewise y (row 0 is the lowest y). Outside the
+grid is free space. ``clear_lb[iy, ix]`` is a lower bound [m] on the distance from any point of the cell to
+any obstacle cell, which lets a ray skip through free space in one step (sphere tracing) instead of visiting
+every cell; the traversal that finds the hit is an exact Amanatides-Woo walk, so the hit distance is the
+exact distance to the boundary of the first obstacle cell on the ray.
+
+The fast state path (:func:`step_and_classify`) and the full scan (:func:`scan`) call the same
+:func:`_trace` for the same beam; a beam's cut-off only decides when tracing stops, never which cells are
+visited, so a hit within the cut-off has bit-identical distance in both. That is why the fast path equals
+discretising the full scan exactly.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+_INF = math.inf
+_SPHERE_MIN_CELLS = 1.5  # sphere-trace only where the free radius exceeds this many cells
+_SPHERE_MARGIN_CELLS = 0.5  # stop this far short of the free radius
+_DDA_EXIT_CELLS = 3.0  # leave the cell walk for sphere tracing where the free radius exceeds this
+
+
+@njit(cache=True, inline="always")
+def _trace(
+    occupied: np.ndarray,
+    clear_lb: np.ndarray,
+    res: float,
+    gx: float,
+    gy: float,
+    c: float,
+    s: float,
+    t_max_cells: float,
+) -> float:
+    """Distance [cells] from (gx, gy) [cells] along unit direction (c, s) to the first obstacle cell.
+
+    Returns inf if there is none within ``t_max_cells``. (gx, gy) are grid coordinates: metres from the
+    grid origin divided by the resolution.
+    """
+    ny, nx = occupied.shape
+    # The part of the ray inside the grid box [0, nx] x [0, ny] (slab method).
+    t_in = 0.0
+    t_out = _INF
+    if c > 0.0:
+        t_in = max(t_in, (0.0 - gx) / c)
+        t_out = min(t_out, (nx - gx) / c)
+    elif c < 0.0:
+        t_in = max(t_in, (nx - gx) / c)
+        t_out = min(t_out, (0.0 - gx) / c)
+    elif gx < 0.0 or gx >= nx:
+        return _INF
+    if s > 0.0:
+        t_in = max(t_in, (0.0 - gy) / s)
+        t_out = min(t_out, (ny - gy) / s)
+    elif s < 0.0:
+        t_in = max(t_in, (ny - gy) / s)
+        t_out = min(t_out, (0.0 - gy) / s)
+    elif gy < 0.0 or gy >= ny:
+        return _INF
+    if t_in > t_out or t_in > t_max_cells:
+        return _INF
+
+    t = t_in
+    while True:
+        # Sphere phase: jump through the free disc around the current point.
+        px = gx + t * c
+        py = gy + t * s
+        ix = min(max(int(math.floor(px)), 0), nx - 1)
+        iy = min(max(int(math.floor(py)), 0), ny - 1)
+        if occupied[iy, ix]:
+            return t
+        free_cells = clear_lb[iy, ix] / res
+        if free_cells > _SPHERE_MIN_CELLS:
+            t += free_cells - _SPHERE_MARGIN_CELLS
+            if t > t_max_cells or t >= t_out:
+                return _INF
+            continue
+
+        # Cell phase: exact Amanatides-Woo walk from the current cell.
+        if c > 0.0:
+            step_x = 1
+            t_next_x = t + (ix + 1 - px) / c
+            dt_x = 1.0 / c
+        elif c < 0.0:
+            step_x = -1
+            t_next_x = t + (ix - px) / c
+            dt_x = -1.0 / c
+        else:
+            step_x = 0
+            t_next_x = _INF
+            dt_x = _INF
+        if s > 0.0:
+            step_y = 1
+            t_next_y = t + (iy + 1 - py) / s
+            dt_y = 1.0 / s
+        elif s < 0.0:
+            step_y = -1
+            t_next_y = t + (iy - py) / s
+            dt_y = -1.0 / s
+        else:
+            step_y = 0
+            t_next_y = _INF
+            dt_y = _INF
+        while True:
+            if t_next_x < t_next_y:
+                t = t_next_x
+                ix += step_x
+                t_next_x += dt_x
+            else:
+                t = t_next_y
+                iy += step_y
+                t_next_y += dt_y
+            if t > t_max_cells or ix < 0 or ix >= nx or iy < 0 or iy >= ny:
+                return _INF
+            if occupied[iy, ix]:
+                return t
+            if clear_lb[iy, ix] / res > _DDA_EXIT_CELLS:
+                break
+
+
+@njit(cache=True)
+def cast_rays(
+    occupied: np.ndarray,
+    clear_lb: np.ndarray,
+    res: float,
+    origin_x: float,
+    origin_y: float,
+    starts: np.ndarray,
+    angles: np.ndarray,
+    max_range_m: float,
+    out: np.ndarray,
+) -> None:
+    """Range [m] of each ray ``starts[i]`` [m] at ``angles[i]`` [rad], capped at ``max_range_m``."""
+    t_max = max_range_m / res
+    for i in range(starts.shape[0]):
+        gx = (starts[i, 0] - origin_x) / res
+        gy = (starts[i, 1] - origin_y) / res
+        t = _trace(occupied, clear_lb, res, gx, gy, math.cos(angles[i]), math.sin(angles[i]), t_max)
+        out[i] = min(t * res, max_range_m)
+
+
+@njit(cache=True)
+def scan(
+    occupied: np.ndarray,
+    clear_lb: np.ndarray,
+    res: float,
+    origin_x: float,
+    origin_y: float,
+    poses: np.ndarray,
+    mount: np.ndarray,
+    beam_cos: np.ndarray,
+    beam_sin: np.ndarray,
+    max_range_m: float,
+    out: np.ndarray,
+) -> None:
+    """Full laser scan: ``out[n, b]`` = range [m] of beam b for robot pose ``poses[n]`` = (x, y, theta).
+
+    ``mount`` = (x [m], y [m]) of the laser in the robot frame; ``beam_cos``/``beam_sin`` are the beam
+    directions relative to the robot heading (mount yaw included).
+    """
+    t_max = max_range_m / res
+    for n in range(poses.shape[0]):
+        ct = math.cos(poses[n, 2])
+        st = math.sin(poses[n, 2])
+        gx = (poses[n, 0] + mount[0] * ct - mount[1] * st - origin_x) / res
+        gy = (poses[n, 1] + mount[0] * st + mount[1] * ct - origin_y) / res
+        for b in range(beam_cos.shape[0]):
+            c = beam_cos[b] * ct - beam_sin[b] * st
+            s = beam_sin[b] * ct + beam_cos[b] * st
+            t = _trace(occupied, clear_lb, res, gx, gy, c, s, t_max)
+            out[n, b] = min(t * res, max_range_m)
+
+
+@njit(cache=True, inline="always")
+def _classify_one(
+    occupied: np.ndarray,
+    clear_lb: np.ndarray,
+    res: float,
+    origin_x: float,
+    origin_y: float,
+    x: float,
+    y: float,
+    theta: float,
+    mount: np.ndarray,
+    beam_cos: np.ndarray,
+    beam_sin: np.ndarray,
+    region_of_beam: np.ndarray,
+    max_range_m: float,
+    low_m: float,
+    high_m: float,
+    region_min: np.ndarray,
+    out_row: np.ndarray,
+) -> None:
+    """Each region's class of its minimum range: 0 (< low_m), 1 (within [low_m, high_m]), 2 (> high_m)."""
+    n_regions = out_row.shape[0]
+    cutoff_m = min(high_m, max_range_m)
+    # What a region reads when no beam hits within the cut-off: beyond high_m, or a max-range reading.
+    if max_range_m > high_m:
+        miss_class = 2
+    elif max_range_m < low_m:
+        miss_class = 0
+    else:
+        miss_class = 1
+    ct = math.cos(theta)
+    st = math.sin(theta)
+    lx = x + mount[0] * ct - mount[1] * st
+    ly = y + mount[0] * st + mount[1] * ct
+    gx = (lx - origin_x) / res
+    gy = (ly - origin_y) / res
+    ny, nx = occupied.shape
+    ix = int(math.floor(gx))
+    iy = int(math.floor(gy))
+    if 0 <= ix < nx and 0 <= iy < ny and clear_lb[iy, ix] > cutoff_m + res:
+        for r in range(n_regions):
+            out_row[r] = miss_class
+        return
+    for r in range(n_regions):
+        region_min[r] = _INF
+    cutoff_cells = cutoff_m / res
+    low_cells = low_m / res
+    for b in range(beam_cos.shape[0]):
+        r = region_of_beam[b]
+        if r < 0 or region_min[r] < low_cells:
+            continue
+        c = beam_cos[b] * ct - beam_sin[b] * st
+        s = beam_sin[b] * ct + beam_cos[b] * st
+        t = _trace(occupied, clear_lb, res, gx, gy, c, s, min(cutoff_cells, region_min[r]))
+        if t < region_min[r]:
+            region_min[r] = t
+    for r in range(n_regions):
+        if region_min[r] == _INF:
+            out_row[r] = miss_class
+        else:
+            reading_m = min(region_min[r] * res, max_range_m)
+            if reading_m < low_m:
+                out_row[r] = 0
+            elif reading_m > high_m:
+                out_row[r] = 2
+            else:
+                out_row[r] = 1
+
+
+@njit(cache=True)
+def classify(
+    occupied: np.ndarray,
+    clear_lb: np.ndarray,
+    res: float,
+    origin_x: float,
+    origin_y: float,
+    poses: np.ndarray,
+    mount: np.ndarray,
+    beam_cos: np.ndarray,
+    beam_sin: np.ndarray,
+    region_of_beam: np.ndarray,
+    max_range_m: float,
+    low_m: float,
+    high_m: float,
+    out: np.ndarray,
+) -> None:
+    """Fast state path: ``out[n, r]`` = range class of region r's minimum beam range for pose n."""
+    region_min = np.empty(out.shape[1])
+    for n in range(poses.shape[0]):
+        _classify_one(
+            occupied,
+            clear_lb,
+            res,
+            origin_x,
+            origin_y,
+            poses[n, 0],
+            poses[n, 1],
+            poses[n, 2],
+            mount,
+            beam_cos,
+            beam_sin,
+            region_of_beam,
+            max_range_m,
+            low_m,
+            high_m,
+            region_min,
+            out[n],
+        )
+
+
+@njit(cache=True, inline="always")
+def _segment_hits(occupied: np.ndarray, ax: float, ay: float, bx: float, by: float) -> bool:
+    """True if the segment a-b [cells] passes through any obstacle cell (supercover walk)."""
+    ny, nx = occupied.shape
+    ix = int(math.floor(ax))
+    iy = int(math.floor(ay))
+    end_x = int(math.floor(bx))
+    end_y = int(math.floor(by))
+    dx = bx - ax
+    dy = by - ay
+    if dx > 0.0:
+        step_x = 1
+        t_next_x = (ix + 1 - ax) / dx
+        dt_x = 1.0 / dx
+    elif dx < 0.0:
+        step_x = -1
+        t_next_x = (ix - ax) / dx
+        dt_x = -1.0 / dx
+    else:
+        step_x = 0
+        t_next_x = _INF
+        dt_x = _INF
+    if dy > 0.0:
+        step_y = 1
+        t_next_y = (iy + 1 - ay) / dy
+        dt_y = 1.0 / dy
+    elif dy < 0.0:
+        step_y = -1
+        t_next_y = (iy - ay) / dy
+        dt_y = -1.0 / dy
+    else:
+        step_y = 0
+        t_next_y = _INF
+        dt_y = _INF
+    n_steps = abs(end_x - ix) + abs(end_y - iy)
+    for _ in range(n_steps + 1):
+        if 0 <= ix < nx and 0 <= iy < ny and occupied[iy, ix]:
+            return True
+        if t_next_x < t_next_y:
+            ix += step_x
+            t_next_x += dt_x
+        else:
+            iy += step_y
+            t_next_y += dt_y
+    return False
+
+
+@njit(cache=True, inline="always")
+def _collides(
+    occupied: np.ndarray,
+    clear_lb: np.ndarray,
+    res: float,
+    origin_x: float,
+    origin_y: float,
+    x: float,
+    y: float,
+    theta: float,
+    footprint: np.ndarray,
+    radius_m: float,
+) -> bool:
+    """True if the footprint's boundary at pose (x, y, theta) touches an obstacle cell, or its origin is in one.
+
+    Obstacle cells wholly inside the footprint are not looked for: a robot that starts clear and moves no
+    footprint point more than half a cell per sub-step cannot get one inside without crossing the
+    boundary first (the movement kernel relies on this; :func:`collides` adds the interior test).
+    """
+    ny, nx = occupied.shape
+    gx = (x - origin_x) / res
+    gy = (y - origin_y) / res
+    ix = int(math.floor(gx))
+    iy = int(math.floor(gy))
+    inside = 0 <= ix < nx and 0 <= iy < ny
+    if inside:
+        if occupied[iy, ix]:
+            return True
+        if clear_lb[iy, ix] > radius_m:
+            return False
+    ct = math.cos(theta)
+    st = math.sin(theta)
+    k = footprint.shape[0]
+    px = gx + (footprint[k - 1, 0] * ct - footprint[k - 1, 1] * st) / res
+    py = gy + (footprint[k - 1, 0] * st + footprint[k - 1, 1] * ct) / res
+    for i in range(k):
+        qx = gx + (footprint[i, 0] * ct - footprint[i, 1] * st) / res
+        qy = gy + (footprint[i, 0] * st + footprint[i, 1] * ct) / res
+        if _segment_hits(occupied, px, py, qx, qy):
+            return True
+        px = qx
+        py = qy
+    return False
+
+
+@njit(cache=True, inline="always")
+def _interior_hits(occupied: np.ndarray, poly: np.ndarray) -> bool:
+    """True if any obstacle cell has its centre inside the polygon ``poly`` (K, 2) [cells] (scanline).
+
+    Together with the boundary walk this makes a collision test exact for cells lying wholly inside.
+    """
+    ny, nx = occupied.shape
+    k = poly.shape[0]
+    y_lo = max(int(math.floor(poly[:, 1].min() - 0.5)), 0)
+    y_hi = min(int(math.ceil(poly[:, 1].max() - 0.5)), ny - 1)
+    xs = np.empty(k)
+    for iy in range(y_lo, y_hi + 1):
+        yc = iy + 0.5
+        m = 0
+        for i in range(k):
+            ax, ay = poly[i - 1, 0], poly[i - 1, 1]
+            bx, by = poly[i, 0], poly[i, 1]
+            if (ay <= yc) != (by <= yc):
+                xs[m] = ax + (yc - ay) * (bx - ax) / (by - ay)
+                m += 1
+        xs[:m] = np.sort(xs[:m])
+        for j in range(0, m - 1, 2):
+            x_lo = max(int(math.ceil(xs[j] - 0.5)), 0)
+            x_hi = min(int(math.floor(xs[j + 1] - 0.5)), nx - 1)
+            for ix in range(x_lo, x_hi + 1):
+                if occupied[iy, ix]:
+                    return True
+    return False
+
+
+@njit(cache=True)
+def collides(
+    occupied: np.ndarray,
+    clear_lb: np.ndarray,
+    res: float,
+    origin_x: float,
+    origin_y: float,
+    poses: np.ndarray,
+    footprint: np.ndarray,
+    radius_m: float,
+    out: np.ndarray,
+) -> None:
+    """``out[n]`` = True if the footprint at ``poses[n]`` overlaps an obstacle cell (exact, interior too)."""
+    poly = np.empty_like(footprint)
+    for n in range(poses.shape[0]):
+        x, y, th = poses[n, 0], poses[n, 1], poses[n, 2]
+        hit = _collides(occupied, clear_lb, res, origin_x, origin_y, x, y, th, footprint, radius_m)
+        if not hit and _near_obstacle(occupied, clear_lb, res, origin_x, origin_y, x, y, radius_m):
+            ct, st = math.cos(th), math.sin(th)
+            for i in range(footprint.shape[0]):
+                poly[i, 0] = (x + footprint[i, 0] * ct - footprint[i, 1] * st - origin_x) / res
+                poly[i, 1] = (y + footprint[i, 0] * st + footprint[i, 1] * ct - origin_y) / res
+            hit = _interior_hits(occupied, poly)
+        out[n] = hit
+
+
+@njit(cache=True, inline="always")
+def _near_obstacle(
+    occupied: np.ndarray,
+    clear_lb: np.ndarray,
+    res: float,
+    origin_x: float,
+    origin_y: float,
+    x: float,
+    y: float,
+    radius_m: float,
+) -> bool:
+    """False only where the distance field proves no obstacle within ``radius_m`` of (x, y) [m]."""
+    ny, nx = occupied.shape
+    ix = int(math.floor((x - origin_x) / res))
+    iy = int(math.floor((y - origin_y) / res))
+    return not (0 <= ix < nx and 0 <= iy < ny and clear_lb[iy, ix] > radius_m)
+
+
+@njit(cache=True, inline="always")
+def _wrap_angle(a: float) -> float:
+    """Angle [rad] wrapped to [-pi, pi)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@njit(cache=True, inline="always")
+def _move_one(
+    occupied: np.ndarray,
+    clear_lb: np.ndarray,
+    res: float,
+    origin_x: float,
+    origin_y: float,
+    pose: np.ndarray,
+    v_mps: float,
+    w_radps: float,
+    dt_s: float,
+    cycles: int,
+    footprint: np.ndarray,
+    radius_m: float,
+    max_substep_m: float,
+    collide: bool,
+) -> bool:
+    """Advance one robot ``cycles`` control cycles in place; True if it stalled.
+
+    Unicycle kinematics integrated exactly. A cycle is split into sub-steps that move no footprint point
+    more than ``max_substep_m``; if any sub-step's footprint touches an obstacle, the whole cycle's move is
+    undone (Stage's stall) and, the command being the same, every later cycle would stall again.
+    """
+    sweep_m = (abs(v_mps) + abs(w_radps) * radius_m) * dt_s
+    n_sub = max(1, int(math.ceil(sweep_m / max_substep_m)))
+    h = dt_s / n_sub
+    x = pose[0]
+    y = pose[1]
+    th = pose[2]
+    for _ in range(cycles):
+        nx_ = x
+        ny_ = y
+        nth = th
+        for _ in range(n_sub):
+            if abs(w_radps) > 1e-12:
+                th2 = nth + w_radps * h
+                nx_ += v_mps / w_radps * (math.sin(th2) - math.sin(nth))
+                ny_ -= v_mps / w_radps * (math.cos(th2) - math.cos(nth))
+                nth = th2
+            else:
+                nx_ += v_mps * h * math.cos(nth)
+                ny_ += v_mps * h * math.sin(nth)
+            if collide and _collides(
+                occupied, clear_lb, res, origin_x, origin_y, nx_, ny_, nth, footprint, radius_m
+            ):
+                pose[0] = x
+                pose[1] = y
+                pose[2] = th
+                return True
+        x = nx_
+        y = ny_
+        th = _wrap_angle(nth)
+    pose[0] = x
+    pose[1] = y
+    pose[2] = th
+    return False
+
+
+@njit(cache=True)
+def move(
+    occupied: np.ndarray,
+    clear_lb: np.ndarray,
+    res: float,
+    origin_x: float,
+    origin_y: float,
+    poses: np.ndarray,
+    commands: np.ndarray,
+    dt_s: float,
+    cycles: int,
+    footprint: np.ndarray,
+    radius_m: float,
+    max_substep_m: float,
+    collide: bool,
+    stalled: np.ndarray,
+) -> None:
+    """Batched kinematics with stall: move every robot ``cycles`` cycles of ``dt_s`` under its command."""
+    for n in range(poses.shape[0]):
+        stalled[n] = _move_one(
+            occupied,
+            clear_lb,
+            res,
+            origin_x,
+            origin_y,
+            poses[n],
+            commands[n, 0],
+            commands[n, 1],
+            dt_s,
+            cycles,
+            footprint,
+            radius_m,
+            max_substep_m,
+            collide,
+        )
+
+
+@njit(cache=True)
+def step_and_classify(
+    occupied: np.ndarray,
+    clear_lb: np.ndarray,
+    res: float,
+    origin_x: float,
+    origin_y: float,
+    poses: np.ndarray,
+    commands: np.ndarray,
+    dt_s: float,
+    cycles: int,
+    footprint: np.ndarray,
+    radius_m: float,
+    max_substep_m: float,
+    collide: bool,
+    mount: np.ndarray,
+    beam_cos: np.ndarray,
+    beam_sin: np.ndarray,
+    region_of_beam: np.ndarray,
+    max_range_m: float,
+    low_m: float,
+    high_m: float,
+    stalled: np.ndarray,
+    classes: np.ndarray,
+) -> None:
+    """One learning step for N robots in one call: move ``cycles`` cycles, then the fast state path."""
+    region_min = np.empty(classes.shape[1])
+    for n in range(poses.shape[0]):
+        stalled[n] = _move_one(
+            occupied,
+            clear_lb,
+            res,
+            origin_x,
+            origin_y,
+            poses[n],
+            commands[n, 0],
+            commands[n, 1],
+            dt_s,
+            cycles,
+            footprint,
+            radius_m,
+            max_substep_m,
+            collide,
+        )
+        _classify_one(
+            occupied,
+            clear_lb,
+            res,
+            origin_x,
+            origin_y,
+            poses[n, 0],
+            poses[n, 1],
+            poses[n, 2],
+            mount,
+            beam_cos,
+            beam_sin,
+            region_of_beam,
+            max_range_m,
+            low_m,
+            high_m,
+            region_min,
+            classes[n],
+        )

@@ -1,0 +1,218 @@
+"""World: an occupancy grid, N robots of one model and their lasers; it owns time and ray tracing."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from wallfollow.errors import WallfollowError
+from wallfollow.sim import _kernels
+from wallfollow.sim.grid import OccupancyGrid
+from wallfollow.sim.laser import LaserSpec, RangeRegions
+from wallfollow.sim.robot import RobotModel
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+ClassArray = NDArray[np.int8]
+
+CYCLE_S = 0.05  # one control cycle [s]: Player's 20 Hz robot.Read()
+
+
+class World:
+    """N robots in one map, stepped in lockstep as Stage does: move (stall on collision), then sense.
+
+    Args:
+        grid: the map.
+        n_robots: how many robots (independent: robots do not collide with each other).
+        robot: body and velocity limits.
+        laser: the laser every robot carries.
+        collisions: False reproduces stock Stage 4 floorplans (``obstacle_return 0``): robots pass
+            through walls, which lasers still see.
+        cycle_s: control cycle [s].
+    """
+
+    def __init__(
+        self,
+        grid: OccupancyGrid,
+        n_robots: int = 1,
+        robot: RobotModel | None = None,
+        laser: LaserSpec | None = None,
+        collisions: bool = True,
+        cycle_s: float = CYCLE_S,
+    ) -> None:
+        if n_robots < 1:
+            raise WallfollowError(f"a world needs at least one robot, got {n_robots}")
+        if not cycle_s > 0:
+            raise WallfollowError(f"cycle_s must be positive, got {cycle_s}")
+        self.grid = grid
+        self.robot = robot or RobotModel()
+        self.laser = laser or LaserSpec()
+        self.collisions = collisions
+        self.cycle_s = float(cycle_s)
+        self.max_substep_m = grid.resolution_m / 2.0  # no footprint point moves more than this per sub-step
+        self._occ = grid.occupied
+        self._clear = grid.clearance_lb_m
+        self._res = float(grid.resolution_m)
+        self._ox, self._oy = (float(v) for v in grid.origin_m)
+        self._footprint = self.robot.footprint
+        self._radius_m = self.robot.radius_m
+        self._mount = self.laser.mount
+        self._poses = np.zeros((n_robots, 3))
+        self._stalled = np.zeros(n_robots, dtype=np.bool_)
+        self._regions: RangeRegions | None = None
+        self._region_of_beam = np.zeros(0, dtype=np.int64)
+
+    @property
+    def n_robots(self) -> int:
+        return int(self._poses.shape[0])
+
+    @property
+    def poses(self) -> FloatArray:
+        """Poses (N, 3): x [m], y [m], theta [rad] in [-pi, pi). A copy."""
+        return self._poses.copy()
+
+    @property
+    def stalled(self) -> BoolArray:
+        """Whether each robot stalled in its last step. A copy."""
+        return self._stalled.copy()
+
+    def set_poses(self, poses: FloatArray, index: int | slice | None = None) -> None:
+        """Place robots (all, or those at ``index``) at poses (k, 3) without moving through space."""
+        target = self._poses if index is None else self._poses[index]
+        arr = np.asarray(poses, dtype=np.float64).reshape(target.shape)
+        if not np.isfinite(arr).all():
+            raise WallfollowError("robot poses must be finite")
+        if index is None:
+            self._poses[...] = arr
+        else:
+            self._poses[index] = arr
+        self._poses[:, 2] = (self._poses[:, 2] + np.pi) % (2 * np.pi) - np.pi
+
+    def _commands(self, commands: FloatArray) -> FloatArray:
+        cmd = np.asarray(commands, dtype=np.float64)
+        if cmd.shape != (self.n_robots, 2) or not np.isfinite(cmd).all():
+            raise WallfollowError(f"commands must be finite, shape ({self.n_robots}, 2), got {cmd.shape}")
+        return np.ascontiguousarray(self.robot.clip(cmd))
+
+    def step(self, commands: FloatArray, cycles: int = 1) -> BoolArray:
+        """Hold each robot's command (v [m/s], omega [rad/s]) for ``cycles`` cycles; returns stall flags."""
+        cmd = self._commands(commands)
+        _kernels.move(
+            self._occ,
+            self._clear,
+            self._res,
+            self._ox,
+            self._oy,
+            self._poses,
+            cmd,
+            self.cycle_s,
+            int(cycles),
+            self._footprint,
+            self._radius_m,
+            self.max_substep_m,
+            self.collisions,
+            self._stalled,
+        )
+        return self._stalled.copy()
+
+    def scan(self, rng: np.random.Generator | None = None) -> FloatArray:
+        """Full scans (N, beams) [m]; Gaussian noise from ``rng`` if the laser has noise_std_m > 0."""
+        out = np.empty((self.n_robots, self.laser.beams))
+        _kernels.scan(
+            self._occ,
+            self._clear,
+            self._res,
+            self._ox,
+            self._oy,
+            self._poses,
+            self._mount,
+            self.laser.beam_cos,
+            self.laser.beam_sin,
+            self.laser.max_range_m,
+            out,
+        )
+        if self.laser.noise_std_m > 0:
+            if rng is None:
+                raise WallfollowError("a noisy laser needs a random Generator to scan")
+            out += rng.normal(0.0, self.laser.noise_std_m, out.shape)
+            np.clip(out, 0.0, self.laser.max_range_m, out=out)
+        return out
+
+    def _use_regions(self, regions: RangeRegions) -> None:
+        if regions is not self._regions:
+            rob = regions.region_of_beam(self.laser.bearings_deg)
+            missing = sorted(set(range(regions.n_regions)) - set(rob.tolist()))
+            if missing:
+                raise WallfollowError(f"laser regions {[m + 1 for m in missing]} contain no beam")
+            self._regions, self._region_of_beam = regions, rob
+
+    def classify(self, regions: RangeRegions) -> ClassArray:
+        """Range class of each region's minimum range (N, regions), by the fast path (noise-free laser)."""
+        self._use_regions(regions)
+        if self.laser.noise_std_m > 0:
+            raise WallfollowError(
+                "the fast state path needs a noise-free laser; use scan() and classify_ranges"
+            )
+        out = np.empty((self.n_robots, regions.n_regions), dtype=np.int8)
+        _kernels.classify(
+            self._occ,
+            self._clear,
+            self._res,
+            self._ox,
+            self._oy,
+            self._poses,
+            self._mount,
+            self.laser.beam_cos,
+            self.laser.beam_sin,
+            self._region_of_beam,
+            self.laser.max_range_m,
+            regions.low_m,
+            regions.high_m,
+            out,
+        )
+        return out
+
+    def step_classify(
+        self, commands: FloatArray, cycles: int, regions: RangeRegions, rng: np.random.Generator | None = None
+    ) -> tuple[BoolArray, ClassArray]:
+        """``step`` then each region's range class, in one kernel call when the laser is noise-free."""
+        if self.laser.noise_std_m > 0:
+            stalled = self.step(commands, cycles)
+            return stalled, regions.classify_ranges(self.scan(rng), self.laser.bearings_deg)
+        cmd = self._commands(commands)
+        self._use_regions(regions)
+        classes = np.empty((self.n_robots, regions.n_regions), dtype=np.int8)
+        _kernels.step_and_classify(
+            self._occ,
+            self._clear,
+            self._res,
+            self._ox,
+            self._oy,
+            self._poses,
+            cmd,
+            self.cycle_s,
+            int(cycles),
+            self._footprint,
+            self._radius_m,
+            self.max_substep_m,
+            self.collisions,
+            self._mount,
+            self.laser.beam_cos,
+            self.laser.beam_sin,
+            self._region_of_beam,
+            self.laser.max_range_m,
+            regions.low_m,
+            regions.high_m,
+            self._stalled,
+            classes,
+        )
+        return self._stalled.copy(), classes
+
+    def collides(self, poses: FloatArray) -> BoolArray:
+        """Whether the footprint at each pose (k, 3) touches an obstacle."""
+        arr = np.ascontiguousarray(np.asarray(poses, dtype=np.float64).reshape(-1, 3))
+        out = np.empty(arr.shape[0], dtype=np.bool_)
+        _kernels.collides(
+            self._occ, self._clear, self._res, self._ox, self._oy, arr, self._footprint, self._radius_m, out
+        )
+        return out
