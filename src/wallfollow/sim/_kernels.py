@@ -349,7 +349,7 @@ def _collides(
     footprint: np.ndarray,
     radius_m: float,
 ) -> bool:
-    """True if the footprint's boundary at pose (x, y, theta) touches an obstacle cell, or its origin is in one.
+    """True if the footprint's boundary at pose (x, y, theta) touches an obstacle cell, or its origin does.
 
     Obstacle cells wholly inside the footprint are not looked for: a robot that starts clear and moves no
     footprint point more than half a cell per sub-step cannot get one inside without crossing the

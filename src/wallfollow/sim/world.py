@@ -18,6 +18,15 @@ ClassArray = NDArray[np.int8]
 CYCLE_S = 0.05  # one control cycle [s]: Player's 20 Hz robot.Read()
 
 
+class Commands:
+    """Commands (N, 2) of (v [m/s], omega [rad/s]) already validated and clipped by a World."""
+
+    __slots__ = ("array",)
+
+    def __init__(self, array: FloatArray) -> None:
+        self.array = array
+
+
 class World:
     """N robots in one map, stepped in lockstep as Stage does: move (stall on collision), then sense.
 
@@ -61,6 +70,11 @@ class World:
         self._stalled = np.zeros(n_robots, dtype=np.bool_)
         self._regions: RangeRegions | None = None
         self._region_of_beam = np.zeros(0, dtype=np.int64)
+        self._classes = np.zeros((n_robots, 0), dtype=np.int8)
+        self._beam_cos = self.laser.beam_cos
+        self._beam_sin = self.laser.beam_sin
+        self._max_range_m = float(self.laser.max_range_m)
+        self._noisy = self.laser.noise_std_m > 0
 
     @property
     def n_robots(self) -> int:
@@ -70,6 +84,13 @@ class World:
     def poses(self) -> FloatArray:
         """Poses (N, 3): x [m], y [m], theta [rad] in [-pi, pi). A copy."""
         return self._poses.copy()
+
+    @property
+    def poses_view(self) -> FloatArray:
+        """Poses (N, 3) as a read-only view: no copy, for hot loops. It changes as the world steps."""
+        view = self._poses.view()
+        view.flags.writeable = False
+        return view
 
     @property
     def stalled(self) -> BoolArray:
@@ -88,13 +109,23 @@ class World:
             self._poses[index] = arr
         self._poses[:, 2] = (self._poses[:, 2] + np.pi) % (2 * np.pi) - np.pi
 
-    def _commands(self, commands: FloatArray) -> FloatArray:
+    def prepare_commands(self, commands: FloatArray) -> Commands:
+        """Validate and clip commands (N, 2) once, for reuse in hot loops without re-checking."""
+        return Commands(self._commands(commands))
+
+    def _commands(self, commands: FloatArray | Commands) -> FloatArray:
+        if isinstance(commands, Commands):
+            if commands.array.shape[0] != self.n_robots:
+                raise WallfollowError(
+                    f"commands are for {commands.array.shape[0]} robots, not {self.n_robots}"
+                )
+            return commands.array
         cmd = np.asarray(commands, dtype=np.float64)
         if cmd.shape != (self.n_robots, 2) or not np.isfinite(cmd).all():
             raise WallfollowError(f"commands must be finite, shape ({self.n_robots}, 2), got {cmd.shape}")
         return np.ascontiguousarray(self.robot.clip(cmd))
 
-    def step(self, commands: FloatArray, cycles: int = 1) -> BoolArray:
+    def step(self, commands: FloatArray | Commands, cycles: int = 1) -> BoolArray:
         """Hold each robot's command (v [m/s], omega [rad/s]) for ``cycles`` cycles; returns stall flags."""
         cmd = self._commands(commands)
         _kernels.move(
@@ -145,6 +176,7 @@ class World:
             if missing:
                 raise WallfollowError(f"laser regions {[m + 1 for m in missing]} contain no beam")
             self._regions, self._region_of_beam = regions, rob
+            self._classes = np.empty((self.n_robots, regions.n_regions), dtype=np.int8)
 
     def classify(self, regions: RangeRegions) -> ClassArray:
         """Range class of each region's minimum range (N, regions), by the fast path (noise-free laser)."""
@@ -173,15 +205,25 @@ class World:
         return out
 
     def step_classify(
-        self, commands: FloatArray, cycles: int, regions: RangeRegions, rng: np.random.Generator | None = None
+        self,
+        commands: FloatArray | Commands,
+        cycles: int,
+        regions: RangeRegions,
+        rng: np.random.Generator | None = None,
+        copy: bool = True,
     ) -> tuple[BoolArray, ClassArray]:
-        """``step`` then each region's range class, in one kernel call when the laser is noise-free."""
-        if self.laser.noise_std_m > 0:
+        """``step`` then each region's range class, in one kernel call when the laser is noise-free.
+
+        With ``copy=False`` the returned arrays are the world's own buffers, valid until the next step
+        (for hot loops).
+        """
+        if self._noisy:
             stalled = self.step(commands, cycles)
             return stalled, regions.classify_ranges(self.scan(rng), self.laser.bearings_deg)
         cmd = self._commands(commands)
-        self._use_regions(regions)
-        classes = np.empty((self.n_robots, regions.n_regions), dtype=np.int8)
+        if regions is not self._regions:
+            self._use_regions(regions)
+        classes = self._classes
         _kernels.step_and_classify(
             self._occ,
             self._clear,
@@ -197,16 +239,18 @@ class World:
             self.max_substep_m,
             self.collisions,
             self._mount,
-            self.laser.beam_cos,
-            self.laser.beam_sin,
+            self._beam_cos,
+            self._beam_sin,
             self._region_of_beam,
-            self.laser.max_range_m,
+            self._max_range_m,
             regions.low_m,
             regions.high_m,
             self._stalled,
             classes,
         )
-        return self._stalled.copy(), classes
+        if copy:
+            return self._stalled.copy(), classes.copy()
+        return self._stalled, classes
 
     def collides(self, poses: FloatArray) -> BoolArray:
         """Whether the footprint at each pose (k, 3) touches an obstacle."""

@@ -1,0 +1,1 @@
+"""Learners and policies. They know states and actions, never the simulator."""

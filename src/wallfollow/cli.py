@@ -1,0 +1,449 @@
+"""The ``wallfollow`` command line: one subcommand per task, errors as one line, never a traceback.
+
+To add a subcommand, write ``_add_NAME(subparsers)``, which builds its parser and sets its handler with
+``parser.set_defaults(handler=_run_NAME)``, and append it to ``_SUBCOMMANDS``. A handler takes the parsed
+``argparse.Namespace`` and returns the exit code. Heavy imports (numba kernels, matplotlib) live inside
+the handlers so that ``wallfollow --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, TypeAlias
+
+from wallfollow import __version__
+from wallfollow.errors import WallfollowError
+
+if TYPE_CHECKING:
+    from wallfollow.sim.maps import LoadedMap
+
+Handler = Callable[[argparse.Namespace], int]
+Subparsers: TypeAlias = "argparse._SubParsersAction[argparse.ArgumentParser]"
+
+EXIT_OK = 0
+EXIT_ERROR = 2  # bad input, as argparse uses for usage errors
+EXIT_INTERRUPTED = 130  # 128 + SIGINT, the shell's convention
+
+
+# ---------------------------------------------------------------------------------------------------------
+# world
+
+
+def _add_world(subparsers: Subparsers) -> None:
+    p = subparsers.add_parser(
+        "world",
+        help="inspect a world: extent, grid, robots, lasers, start poses, warnings",
+        description="Load a built-in world or a Stage .world file and describe the map wallfollow builds.",
+    )
+    p.add_argument("world", metavar="NAME_OR_PATH", help="built-in world name or path to a .world file")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+    p.add_argument("--png", metavar="OUT", type=Path, help="draw the map and robots to this PNG file")
+    p.add_argument(
+        "--stage4-obstacle-return",
+        action="store_true",
+        help="honour 'obstacle_return 0' on floorplans as Stage 4 does (robots pass through walls)",
+    )
+    p.set_defaults(handler=_run_world)
+
+
+def world_info(loaded: LoadedMap) -> dict[str, Any]:
+    """What ``wallfollow world --json`` prints: the map, its robots and lasers, start poses, warnings.
+
+    Raises:
+        WallfollowError: the map has no start pose (no free cell at the start distance from a wall).
+    """
+    from wallfollow.sim.starts import StartSampler
+
+    grid = loaded.grid
+    path = str(loaded.spec.path)
+    start_poses = StartSampler(grid, where=path).count
+    ny, nx = grid.shape
+    return {
+        "name": loaded.name,
+        "path": path,
+        "size_m": list(grid.size_m),
+        "grid_shape": [ny, nx],
+        "resolution_m": grid.resolution_m,
+        "bounds_m": list(grid.bounds_m),
+        "obstacle_fraction": grid.obstacle_fraction,
+        "robots": [
+            {
+                "name": r.name,
+                "model": r.model,
+                "pose": list(r.pose),
+                "lasers": [
+                    {
+                        "model": las.model,
+                        "pose": list(las.pose),
+                        "range_max_m": las.range_max_m,
+                        "fov_deg": las.fov_deg,
+                        "samples": las.samples,
+                    }
+                    for las in r.lasers
+                ],
+            }
+            for r in loaded.spec.robots
+        ],
+        "start_poses": start_poses,
+        "collisions": loaded.collisions,
+        "warnings": list(loaded.warnings),
+    }
+
+
+def _format_pose(pose: Sequence[float]) -> str:
+    x_m, y_m, theta_deg = pose
+    return f"x {x_m:.3f} m, y {y_m:.3f} m, theta {theta_deg:.1f} deg"
+
+
+def format_world_info(info: dict[str, Any]) -> str:
+    """The text form of :func:`world_info`."""
+    sx, sy = info["size_m"]
+    xmin, ymin, xmax, ymax = info["bounds_m"]
+    ny, nx = info["grid_shape"]
+    lines = [
+        f"world        {info['name']}  ({info['path']})",
+        f"extent       {sx:.2f} m x {sy:.2f} m, x [{xmin:.2f}, {xmax:.2f}] m, y [{ymin:.2f}, {ymax:.2f}] m",
+        f"grid         {ny} x {nx} cells (ny x nx) at {info['resolution_m']:g} m/cell",
+        f"obstacles    {100.0 * info['obstacle_fraction']:.2f} % of cells",
+        f"collisions   {'on' if info['collisions'] else 'off (Stage 4 obstacle_return 0)'}",
+        f"start poses  {info['start_poses']}",
+        f"robots       {len(info['robots'])}",
+    ]
+    for r in info["robots"]:
+        label = r["name"] or "(unnamed)"
+        lines.append(f"  {label} [{r['model']}]: {_format_pose(r['pose'])}")
+        for las in r["lasers"]:
+            lines.append(
+                f"    laser {las['model']}: {_format_pose(las['pose'])} (mount),"
+                f" range {las['range_max_m']:g} m, fov {las['fov_deg']:g} deg, {las['samples']} samples"
+            )
+    lines.append(f"warnings     {len(info['warnings'])}")
+    lines.extend(f"  {w}" for w in info["warnings"])
+    return "\n".join(lines)
+
+
+def draw_world_png(loaded: LoadedMap, out: Path) -> None:
+    """Draw the map (obstacles dark), each robot's footprint and heading, axes in metres, to ``out``.
+
+    The file is written under a temporary name in the same directory and renamed into place, so a reader
+    never sees half a PNG.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import numpy as np
+    from matplotlib.figure import Figure
+
+    from wallfollow.sim.maps import robot_model_for
+
+    grid = loaded.grid
+    xmin, ymin, xmax, ymax = grid.bounds_m
+    sx, sy = grid.size_m
+    fig = Figure(figsize=(min(16.0, 2.0 + 0.4 * sx), min(12.0, 1.5 + 0.4 * sy)), dpi=100)
+    ax = fig.add_subplot()
+    ax.imshow(
+        grid.occupied,
+        origin="lower",
+        extent=(xmin, xmax, ymin, ymax),
+        cmap="gray_r",
+        vmin=0,
+        vmax=1.6,  # obstacles dark grey, free space white
+        interpolation="nearest",
+    )
+    for robot in loaded.spec.robots:
+        x_m, y_m, theta_deg = robot.pose
+        theta = math.radians(theta_deg)
+        c, s = math.cos(theta), math.sin(theta)
+        fp = robot_model_for(robot).footprint
+        px = x_m + c * fp[:, 0] - s * fp[:, 1]
+        py = y_m + s * fp[:, 0] + c * fp[:, 1]
+        ax.fill(
+            np.append(px, px[0]), np.append(py, py[0]), facecolor="tab:red", edgecolor="darkred", alpha=0.8
+        )
+        arrow_m = max(0.5, 0.03 * max(sx, sy))
+        ax.arrow(x_m, y_m, arrow_m * c, arrow_m * s, width=0.04, color="tab:blue", length_includes_head=True)
+        if robot.name:
+            ax.annotate(robot.name, (x_m, y_m), xytext=(4, 4), textcoords="offset points", fontsize=7)
+    ax.set_xlim(xmin, xmax)
+    ax.set_ylim(ymin, ymax)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(f"{loaded.name}: {sx:.1f} m x {sy:.1f} m, {len(loaded.spec.robots)} robot(s)")
+    fig.tight_layout()
+    out = out.expanduser()
+    directory = out.parent if str(out.parent) else Path(".")
+    try:
+        fd, tmp_name = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=directory)
+    except OSError as exc:
+        raise WallfollowError(f"cannot write the PNG: {exc.strerror or exc}", str(out)) from None
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fig.savefig(fh, format="png")
+        os.replace(tmp_name, out)
+    except OSError as exc:
+        raise WallfollowError(f"cannot write the PNG: {exc.strerror or exc}", str(out)) from None
+    finally:
+        if os.path.exists(tmp_name):
+            os.unlink(tmp_name)
+
+
+def _run_world(args: argparse.Namespace) -> int:
+    from wallfollow.sim.maps import load_map
+
+    loaded = load_map(args.world, stage4_obstacle_return=args.stage4_obstacle_return)
+    info = world_info(loaded)
+    if args.png is not None:
+        draw_world_png(loaded, args.png)
+    if args.json:
+        print(json.dumps(info, indent=2))
+    else:
+        print(format_world_info(info))
+        if args.png is not None:
+            print(f"wrote        {args.png}")
+    return EXIT_OK
+
+
+# ---------------------------------------------------------------------------------------------------------
+# bench
+
+
+def _add_bench(subparsers: Subparsers) -> None:
+    p = subparsers.add_parser(
+        "bench",
+        help="benchmark the simulator: scans, fast states and steps per second on office and hospital",
+        description="Time the simulator's kernels on the built-in office and hospital worlds (one core).",
+    )
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+    p.add_argument(
+        "--rounds", type=_positive_int, default=5, help="rounds per measurement (median; default 5)"
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of the random poses and commands (default 0)")
+    p.add_argument(
+        "--n-poses", type=_positive_int, default=1000, help="robots per batched call, N (default 1000)"
+    )
+    p.add_argument(
+        "--duration-s",
+        type=_positive_float,
+        default=0.4,
+        help="seconds per measurement per round (default 0.4)",
+    )
+    p.set_defaults(handler=_run_bench)
+
+
+def _run_bench(args: argparse.Namespace) -> int:
+    from wallfollow.bench import format_bench, run_bench
+
+    result = run_bench(rounds=args.rounds, seed=args.seed, n_poses=args.n_poses, duration_s=args.duration_s)
+    print(json.dumps(result, indent=2) if args.json else format_bench(result))
+    return EXIT_OK
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (value > 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
+    return value
+
+
+# ---------------------------------------------------------------------------------------------------------
+# train
+
+
+def _add_train(subparsers: Subparsers) -> None:
+    p = subparsers.add_parser(
+        "train",
+        help="train a Sarsa(lambda) wall follower through a config's curriculum into a run directory",
+        description="Train one learner through every stage of a config (the paper's: small room, office).",
+    )
+    p.add_argument("--config", default="paper", help="built-in config (paper, robust) or a TOML file")
+    p.add_argument("--seed", type=int, default=None, help="the run's seed (default: the config's)")
+    p.add_argument("--out", type=Path, default=None, help="run directory (default runs/CONFIG-seedN)")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override any config key, e.g. --set agent.gamma=0.9 --set stages.0.episodes=100",
+    )
+    p.add_argument("--force", action="store_true", help="replace an existing run directory")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(handler=_run_train)
+
+
+def _run_train(args: argparse.Namespace) -> int:
+    import datetime
+    import platform
+
+    import numba
+    import numpy as np
+    from tqdm import tqdm
+
+    from wallfollow.config import apply_overrides, load_config
+    from wallfollow.rundir import RunDir
+    from wallfollow.train import EpisodeLog, train
+
+    cfg = load_config(args.config)
+    overrides = list(args.set) + ([f"seed={args.seed}"] if args.seed is not None else [])
+    cfg = apply_overrides(cfg, overrides)
+    out = args.out if args.out is not None else Path("runs") / f"{cfg.name}-seed{cfg.seed}"
+    run = RunDir.create(out, force=args.force)
+    run.write_config(cfg)
+    meta: dict[str, Any] = {
+        "wallfollow": __version__, "python": platform.python_version(), "numpy": np.__version__,
+        "numba": numba.__version__, "config": cfg.name, "seed": cfg.seed,
+        "started": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+    }  # fmt: skip
+    run.write_meta(meta)
+    total = sum(st.episodes for st in cfg.stages)
+    returns: list[float] = []
+    bar_opts: dict[str, Any] = {"unit": "ep", "disable": args.quiet, "file": sys.stderr, "mininterval": 0.5}
+    with tqdm(total=total, **bar_opts) as bar:
+        t0 = time.perf_counter()
+
+        def progress(log: EpisodeLog, states: int) -> None:
+            returns.append(log.ret)
+            recent = returns[-20:]
+            rate = states / max(time.perf_counter() - t0, 1e-9)
+            bar.set_postfix_str(
+                f"{log.stage} states/s={rate:,.0f} return~{sum(recent) / len(recent):.1f}", refresh=False
+            )
+            bar.update(1)
+
+        result = train(cfg, run, progress)
+    states_per_s = result.states / max(result.wall_s, 1e-9)
+    rtf = result.sim_s / max(result.wall_s, 1e-9)
+    meta.update(
+        finished=datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+        episodes=len(result.episodes), states=result.states, wall_s=result.wall_s, sim_s=result.sim_s,
+        states_per_s=states_per_s, realtime_factor=rtf,
+    )  # fmt: skip
+    run.write_meta(meta)
+    print(
+        f"trained {len(result.episodes)} episodes, {result.states:,} states in {result.wall_s:.1f} s: "
+        f"{states_per_s:,.0f} states/s, {result.sim_s / 3600:.2f} simulated hours, "
+        f"{rtf:,.0f}x real time -> {run.path}"
+    )
+    return EXIT_OK
+
+
+# ---------------------------------------------------------------------------------------------------------
+# evaluate
+
+
+def _add_evaluate(subparsers: Subparsers) -> None:
+    p = subparsers.add_parser(
+        "evaluate",
+        help="run a learned policy greedily from seeded start poses and report how each episode ended",
+        description="Greedy rollouts of a run's final Q (or a Q .npz) in a world, from seeded start poses.",
+    )
+    p.add_argument("source", metavar="RUN_OR_NPZ", type=Path, help="a run directory or a Q snapshot .npz")
+    p.add_argument("--world", required=True, metavar="NAME_OR_PATH", help="built-in world or .world file")
+    p.add_argument("--episodes", type=_positive_int, default=10, help="start poses (default 10)")
+    p.add_argument("--max-s", type=_positive_float, default=120.0, help="simulated seconds cap (default 120)")
+    p.add_argument("--seed", type=int, default=0, help="evaluation seed (default 0), independent of training")
+    p.add_argument("--config", default=None, help="config for a bare .npz (default: the run's, else paper)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(handler=_run_evaluate)
+
+
+def load_policy_source(source: Path, config: str | None) -> tuple[Any, Any, Path]:
+    """(config, Q, Q path) from a run directory or a Q ``.npz``."""
+    from wallfollow.config import load_config
+    from wallfollow.rundir import RunDir, load_q
+
+    if source.is_dir():
+        run = RunDir(source)
+        cfg = load_config(config if config is not None else run.config_path)
+        q_path = run.final_q_path()
+    else:
+        cfg = load_config(config if config is not None else "paper")
+        q_path = source
+    q, _ = load_q(q_path)
+    n_states = 3 ** (len(cfg.encoder.region_bounds_deg) - 1)
+    if q.shape[0] != n_states:
+        raise WallfollowError(
+            f"Q has {q.shape[0]} states but the config's encoder has {n_states}", str(q_path)
+        )
+    return cfg, q, q_path
+
+
+def _run_evaluate(args: argparse.Namespace) -> int:
+    from wallfollow.agent.policy import GreedyPolicy
+    from wallfollow.evaluate import evaluate_policy
+
+    cfg, q, q_path = load_policy_source(args.source, args.config)
+    rollouts = evaluate_policy(cfg, GreedyPolicy(q), args.world, args.episodes, args.max_s, args.seed)
+    episodes = [{"sim_s": r.sim_s, "distance_m": r.distance_m, "end": r.end} for r in rollouts]
+    if args.json:
+        print(json.dumps({"q": str(q_path), "world": args.world, "episodes": episodes}, indent=2))
+    else:
+        print(f"{q_path} in {args.world}, {len(episodes)} greedy episodes of at most {args.max_s:g} s")
+        for i, e in enumerate(episodes):
+            print(f"  {i:3d}  {e['sim_s']:7.2f} s  {e['distance_m']:7.2f} m  {e['end']}")
+    return EXIT_OK
+
+
+# ---------------------------------------------------------------------------------------------------------
+# entry point
+
+_SUBCOMMANDS: list[Callable[[Subparsers], None]] = [_add_world, _add_bench, _add_train, _add_evaluate]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The top-level parser with every subcommand."""
+    parser = argparse.ArgumentParser(
+        prog="wallfollow",
+        description="Hoare's Sarsa(λ) wall follower, reproduced on a fast Stage-compatible simulator.",
+    )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", title="commands")
+    for add in _SUBCOMMANDS:
+        add(subparsers)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line; returns the exit code (0 ok, 2 bad input, 130 interrupted)."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help, --version, usage errors: argparse has printed its message
+        return exc.code if isinstance(exc.code, int) else EXIT_ERROR
+    handler: Handler | None = getattr(args, "handler", None)
+    if handler is None:
+        parser.print_help(sys.stderr)
+        return EXIT_ERROR
+    try:
+        return handler(args)
+    except WallfollowError as exc:
+        print(f"wallfollow: error: {' '.join(str(exc).splitlines())}", file=sys.stderr)
+        return EXIT_ERROR
+    except KeyboardInterrupt:
+        print("wallfollow: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

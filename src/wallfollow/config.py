@@ -1,0 +1,356 @@
+"""Configuration as frozen dataclasses with units, loaded from and written to TOML, validated on load.
+
+A config names everything a run depends on. ``paper`` (``configs/paper.toml``) is the paper exactly, with
+our choices where the paper is silent marked as ours; ``robust`` changes the fewest things needed to
+learn on nearly every seed. Any key can be overridden with ``key=value`` strings (``agent.gamma=0.9``,
+``stages.0.episodes=100``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+import types
+import typing
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import tomli_w
+
+from wallfollow.errors import WallfollowError
+from wallfollow.sim.maps import BUILTIN_WORLDS, resolve_world
+
+BUILTIN_CONFIGS = ("paper", "robust")
+
+
+@dataclass(frozen=True)
+class LaserConfig:
+    """SICK LMS200 as the paper mounts it."""
+
+    fov_deg: float = 180.0
+    beams: int = 181
+    max_range_m: float = 8.0
+    mount_x_m: float = 0.0  # laser position in the robot frame [m] (the paper does not say; ours)
+    mount_y_m: float = 0.0
+    mount_yaw_deg: float = 45.0  # centre beam, counter-clockwise from the heading
+    noise_std_m: float = 0.0  # Gaussian range noise [m]; 0 keeps the exact fast state path
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """Pioneer 3DX drive limits (Stage's pioneer.inc)."""
+
+    max_speed_mps: float = 0.5
+    max_turn_rate_degps: float = 90.0
+
+
+@dataclass(frozen=True)
+class EncoderConfig:
+    """The paper's state: each region's minimum range as LOW / GOOD / HIGH around the desired distance."""
+
+    region_bounds_deg: tuple[float, ...] = (-45.0, -15.0, 15.0, 75.0, 135.0)  # from the heading, CCW
+    reward_region: int = 4  # 1-based, as the paper numbers them; the region kept at distance_m
+    distance_m: float = 0.75  # delta_w
+    tolerance_m: float = 0.25  # epsilon_w: GOOD is [delta_w - epsilon_w, delta_w + epsilon_w]
+
+
+@dataclass(frozen=True)
+class ActionsConfig:
+    """Forward, turn left, turn right. The paper gives no speeds: these are ours, Pioneer-like."""
+
+    forward_mps: float = 0.3
+    turn_mps: float = 0.05  # the turns' "very minor forward component"
+    turn_degps: float = 40.0
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """Eq. 3 of the paper; first matching row wins. ``no_turn_reward`` is its future-work variant."""
+
+    variant: str = "paper"  # "paper" or "no_turn_reward" (a turn in the GOOD band earns 0, not 0.25)
+    stall: float = -10.0
+    low: float = -1.0  # any region LOW
+    good_forward: float = 2.0  # reward region GOOD and the action was forward
+    good: float = 0.25  # reward region GOOD
+    left_region: float = -1.0  # reward region was GOOD and is not now
+
+
+@dataclass(frozen=True)
+class AgentConfig:
+    """Tabular Sarsa(lambda): Table I of the paper."""
+
+    algorithm: str = "sarsa_lambda"
+    alpha: float = 0.1
+    gamma: float = 0.1
+    lam: float = 0.9
+    trace: str = "replacing"  # "replacing" or "accumulating"
+    epsilon_decay: float = 0.999  # epsilon is multiplied by this at the end of every episode
+
+
+@dataclass(frozen=True)
+class EpisodeConfig:
+    """Timing and the rules that end an episode."""
+
+    cycle_s: float = 0.05  # one robot.Read() cycle at 20 Hz
+    cycles_per_state: int = 5  # a state lasts 5 cycles (0.25 s); the action is held for them
+    lost_wall_s: float = 5.0  # "wandering away from the wall": the reward region reads HIGH this long
+    start_distance_m: float = 0.75  # starts are this far from a wall, the wall on the left
+    start_tolerance_m: float = 0.05
+
+
+@dataclass(frozen=True)
+class StageConfig:
+    """One stage of the curriculum."""
+
+    name: str = "small_room"
+    world: str = "small_room"  # a built-in world name or a path to a Stage world file
+    episodes: int = 600
+    epsilon: float = 0.1  # at the stage's start; 0 = greedy
+    max_episode_s: float = 60.0  # simulated time cap of one episode (truncation)
+
+
+def _default_stages() -> tuple[StageConfig, ...]:
+    return (
+        StageConfig("small_room", "small_room", 600, 0.1, 60.0),
+        StageConfig("office", "office", 48, 0.0, 1200.0),
+    )
+
+
+@dataclass(frozen=True)
+class Config:
+    """Everything one training run depends on."""
+
+    name: str = "paper"
+    seed: int = 0
+    snapshot_every: int = 50  # Q is saved every this many episodes (the paper: 50) and at the end
+    stage4_obstacle_return: bool = False  # honour `obstacle_return 0` on floorplans, as Stage 4 does
+    laser: LaserConfig = field(default_factory=LaserConfig)
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    encoder: EncoderConfig = field(default_factory=EncoderConfig)
+    actions: ActionsConfig = field(default_factory=ActionsConfig)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    agent: AgentConfig = field(default_factory=AgentConfig)
+    episode: EpisodeConfig = field(default_factory=EpisodeConfig)
+    stages: tuple[StageConfig, ...] = field(default_factory=_default_stages)
+
+    @property
+    def state_s(self) -> float:
+        """Duration of one state [s]."""
+        return self.episode.cycle_s * self.episode.cycles_per_state
+
+
+# --- validation --------------------------------------------------------------------------------------
+
+
+def _check(ok: bool, key: str, message: str) -> None:
+    if not ok:
+        raise WallfollowError(message, key)
+
+
+def validate(cfg: Config) -> Config:
+    """Raise WallfollowError naming the key of the first out-of-range value; return ``cfg``."""
+    a, e, enc = cfg.agent, cfg.episode, cfg.encoder
+    _check(a.algorithm in ("sarsa_lambda",), "agent.algorithm", f"unknown algorithm {a.algorithm!r}")
+    _check(0 < a.alpha <= 1, "agent.alpha", f"must be in (0, 1], got {a.alpha}")
+    _check(0 <= a.gamma <= 1, "agent.gamma", f"must be in [0, 1], got {a.gamma}")
+    _check(0 <= a.lam <= 1, "agent.lam", f"must be in [0, 1], got {a.lam}")
+    _check(a.trace in ("replacing", "accumulating"), "agent.trace", "must be 'replacing' or 'accumulating'")
+    _check(0 < a.epsilon_decay <= 1, "agent.epsilon_decay", f"must be in (0, 1], got {a.epsilon_decay}")
+    _check(e.cycle_s > 0, "episode.cycle_s", f"must be positive, got {e.cycle_s}")
+    _check(e.cycles_per_state >= 1, "episode.cycles_per_state", f"must be >= 1, got {e.cycles_per_state}")
+    _check(e.lost_wall_s > 0, "episode.lost_wall_s", f"must be positive, got {e.lost_wall_s}")
+    _check(e.start_distance_m > 0, "episode.start_distance_m", "must be positive")
+    _check(e.start_tolerance_m > 0, "episode.start_tolerance_m", "must be positive")
+    b = enc.region_bounds_deg
+    _check(
+        len(b) >= 2 and all(b[i] < b[i + 1] for i in range(len(b) - 1)),
+        "encoder.region_bounds_deg",
+        f"must be at least two increasing angles, got {list(b)}",
+    )
+    _check(len(b) - 1 <= 8, "encoder.region_bounds_deg", "at most 8 regions (3^8 states)")
+    _check(
+        1 <= enc.reward_region <= len(b) - 1,
+        "encoder.reward_region",
+        f"must be a region number 1..{len(b) - 1}, got {enc.reward_region}",
+    )
+    _check(enc.distance_m > 0, "encoder.distance_m", f"must be positive, got {enc.distance_m}")
+    _check(0 <= enc.tolerance_m < enc.distance_m, "encoder.tolerance_m", "must be in [0, distance_m)")
+    _check(
+        cfg.reward.variant in ("paper", "no_turn_reward"),
+        "reward.variant",
+        "must be 'paper' or 'no_turn_reward'",
+    )
+    _check(cfg.actions.forward_mps > 0, "actions.forward_mps", "must be positive")
+    _check(cfg.actions.turn_mps >= 0, "actions.turn_mps", "must be >= 0")
+    _check(cfg.actions.turn_degps > 0, "actions.turn_degps", "must be positive")
+    _check(cfg.robot.max_speed_mps > 0, "robot.max_speed_mps", "must be positive")
+    _check(cfg.robot.max_turn_rate_degps > 0, "robot.max_turn_rate_degps", "must be positive")
+    lz = cfg.laser
+    _check(0 < lz.fov_deg <= 360, "laser.fov_deg", f"must be in (0, 360], got {lz.fov_deg}")
+    _check(lz.beams >= 1, "laser.beams", f"must be >= 1, got {lz.beams}")
+    _check(lz.max_range_m > 0, "laser.max_range_m", "must be positive")
+    _check(lz.noise_std_m >= 0, "laser.noise_std_m", "must be >= 0")
+    _check(cfg.snapshot_every >= 1, "snapshot_every", "must be >= 1")
+    _check(cfg.seed >= 0, "seed", f"must be >= 0, got {cfg.seed}")
+    _check(len(cfg.stages) >= 1, "stages", "at least one stage")
+    for i, st in enumerate(cfg.stages):
+        _check(st.episodes >= 0, f"stages.{i}.episodes", f"must be >= 0, got {st.episodes}")
+        _check(0 <= st.epsilon <= 1, f"stages.{i}.epsilon", f"must be in [0, 1], got {st.epsilon}")
+        _check(st.max_episode_s > 0, f"stages.{i}.max_episode_s", "must be positive")
+        _check(bool(st.world), f"stages.{i}.world", "must name a world")
+        try:
+            resolve_world(st.world)
+        except WallfollowError as exc:
+            raise WallfollowError(exc.message, f"stages.{i}.world") from None
+    return cfg
+
+
+# --- TOML <-> dataclasses ------------------------------------------------------------------------------
+
+
+def _convert(value: Any, tp: Any, key: str) -> Any:
+    """``value`` from TOML as type ``tp``, or WallfollowError naming ``key``."""
+    origin = typing.get_origin(tp)
+    if dataclasses.is_dataclass(tp) and isinstance(tp, type):
+        if not isinstance(value, dict):
+            raise WallfollowError(f"must be a table, got {type(value).__name__}", key)
+        return _from_dict(tp, value, key)
+    if origin is tuple:
+        args = typing.get_args(tp)
+        if not isinstance(value, list | tuple):
+            raise WallfollowError(f"must be a list, got {type(value).__name__}", key)
+        return tuple(_convert(v, args[0], f"{key}.{i}") for i, v in enumerate(value))
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise WallfollowError(f"must be true or false, got {value!r}", key)
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise WallfollowError(f"must be an integer, got {value!r}", key)
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise WallfollowError(f"must be a number, got {value!r}", key)
+        if not math.isfinite(value):
+            raise WallfollowError(f"must be finite, got {value!r}", key)
+        return float(value)
+    if tp is str:
+        if not isinstance(value, str):
+            raise WallfollowError(f"must be a string, got {value!r}", key)
+        return value
+    if isinstance(tp, types.UnionType):  # pragma: no cover - no optional fields yet
+        raise WallfollowError("unsupported field type", key)
+    raise WallfollowError(f"unsupported field type {tp!r}", key)  # pragma: no cover
+
+
+def _from_dict(cls: type[Any], data: dict[str, Any], prefix: str = "") -> Any:
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    kwargs: dict[str, Any] = {}
+    for k, v in data.items():
+        key = f"{prefix}.{k}" if prefix else k
+        if k not in names:
+            raise WallfollowError(f"unknown key; known keys here: {', '.join(sorted(names))}", key)
+        kwargs[k] = _convert(v, hints[k], key)
+    return cls(**kwargs)
+
+
+def to_dict(cfg: Config) -> dict[str, Any]:
+    """Plain dict of every field (tuples as lists), ready for TOML."""
+
+    def plain(v: Any) -> Any:
+        if dataclasses.is_dataclass(v) and not isinstance(v, type):
+            return {f.name: plain(getattr(v, f.name)) for f in dataclasses.fields(v)}
+        if isinstance(v, tuple | list):
+            return [plain(x) for x in v]
+        return v
+
+    out: dict[str, Any] = plain(cfg)
+    return out
+
+
+def to_toml(cfg: Config) -> str:
+    """The resolved config as TOML, every default filled in."""
+    return tomli_w.dumps(to_dict(cfg))
+
+
+def from_toml_text(text: str, where: str, base_dir: Path | None = None) -> Config:
+    """Parse and validate a config from TOML text; ``where`` names the file in errors.
+
+    World paths in stages are taken relative to ``base_dir`` (the config file's folder) when given.
+    """
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise WallfollowError(f"not valid TOML: {exc}", where) from None
+    if base_dir is not None and isinstance(data.get("stages"), list):
+        for st in data["stages"]:
+            w = st.get("world") if isinstance(st, dict) else None
+            if isinstance(w, str) and w not in BUILTIN_WORLDS and not Path(w).is_absolute():
+                st["world"] = str((base_dir / w).resolve())
+    try:
+        return validate(_from_dict(Config, data))
+    except WallfollowError as exc:
+        raise WallfollowError(exc.message, f"{where}: {exc.where}" if exc.where else where) from None
+
+
+def builtin_config_path(name: str) -> Path:
+    """Path of a config shipped in the package."""
+    return Path(str(resources.files("wallfollow").joinpath("configs", f"{name}.toml")))
+
+
+def load_config(name_or_path: str | Path) -> Config:
+    """A built-in config by name (``paper``, ``robust``) or a TOML file."""
+    if isinstance(name_or_path, str) and name_or_path in BUILTIN_CONFIGS:
+        path = builtin_config_path(name_or_path)
+    else:
+        path = Path(name_or_path)
+        if not path.is_file():
+            raise WallfollowError(
+                f"no such config: neither a built-in ({', '.join(BUILTIN_CONFIGS)}) nor a file", str(path)
+            )
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise WallfollowError(f"cannot read config: {exc}", str(path)) from None
+    return from_toml_text(text, str(path), base_dir=path.parent)
+
+
+def _parse_value(raw: str) -> Any:
+    """A TOML value (number, bool, string, list); a bare word is taken as a string."""
+    try:
+        return tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        return raw
+
+
+def apply_overrides(cfg: Config, overrides: list[str]) -> Config:
+    """Apply ``key=value`` overrides (dotted keys; list items by index: ``stages.1.world=hospital``)."""
+    data = to_dict(cfg)
+    for item in overrides:
+        if "=" not in item:
+            raise WallfollowError("an override must look like key=value", item)
+        key, raw = item.split("=", 1)
+        key = key.strip()
+        parts = key.split(".")
+        node: Any = data
+        for i, part in enumerate(parts[:-1]):
+            here = ".".join(parts[: i + 1])
+            if isinstance(node, list):
+                if not part.isdigit() or int(part) >= len(node):
+                    raise WallfollowError(f"no list item {part!r} (there are {len(node)})", here)
+                node = node[int(part)]
+            elif isinstance(node, dict) and part in node:
+                node = node[part]
+            else:
+                raise WallfollowError("unknown key", here)
+        last = parts[-1]
+        if isinstance(node, list):
+            raise WallfollowError("set a field of a list item, e.g. stages.0.episodes=10", key)
+        if not isinstance(node, dict) or last not in node:
+            raise WallfollowError("unknown key", key)
+        node[last] = _parse_value(raw.strip())
+    return validate(_from_dict(Config, data))

@@ -1,0 +1,49 @@
+"""The paper's state: four laser regions, each's minimum range as LOW / GOOD / HIGH, 3^4 = 81 states.
+
+How we read Fig. 1: the 180 deg scan, its centre beam 45 deg left of the heading, covers -45..135 deg from
+the heading. Cut into thirds it gives [-45, 15), [15, 75) and [75, 135]; the frontward-facing third, the
+one that contains the heading, is halved. So R1 = [-45, -15) (front right), R2 = [-15, 15) (ahead),
+R3 = [15, 75) (front left) and R4 = [75, 135] (left, the wall side): the reward ("goal") region.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from wallfollow.config import EncoderConfig
+from wallfollow.sim.laser import RangeRegions
+
+LOW, GOOD, HIGH = 0, 1, 2
+CLASS_NAMES = ("LOW", "GOOD", "HIGH")
+
+
+class StateEncoder:
+    """Region classes <-> state index: ``s = sum_i class_i * 3**i`` with R1 as the lowest digit."""
+
+    def __init__(self, cfg: EncoderConfig) -> None:
+        self.regions = RangeRegions(
+            tuple(cfg.region_bounds_deg), cfg.distance_m - cfg.tolerance_m, cfg.distance_m + cfg.tolerance_m
+        )
+        self.n_regions = self.regions.n_regions
+        self.n_states = 3**self.n_regions
+        self.reward_region = cfg.reward_region - 1  # 0-based
+        self._powers = 3 ** np.arange(self.n_regions, dtype=np.int64)
+        self._reward_class = (np.arange(self.n_states) // 3**self.reward_region) % 3
+
+    def encode(self, classes: NDArray[np.int8]) -> NDArray[np.int64]:
+        """State indices (N,) of region classes (N, regions)."""
+        out: NDArray[np.int64] = classes.astype(np.int64) @ self._powers
+        return out
+
+    def decode(self, state: int) -> tuple[int, ...]:
+        """Region classes of one state index."""
+        return tuple(int(state // 3**i) % 3 for i in range(self.n_regions))
+
+    def reward_class(self, state: int) -> int:
+        """The reward region's class in ``state``."""
+        return int(self._reward_class[state])
+
+    def label(self, state: int) -> str:
+        """e.g. ``R1=HIGH R2=HIGH R3=GOOD R4=GOOD``."""
+        return " ".join(f"R{i + 1}={CLASS_NAMES[c]}" for i, c in enumerate(self.decode(state)))

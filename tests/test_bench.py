@@ -1,0 +1,77 @@
+"""The benchmark returns every documented figure as a positive finite rate, and the CLI prints it as JSON."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+
+from wallfollow.bench import METRICS, format_bench, random_free_poses, run_bench
+from wallfollow.sim.maps import load_map
+
+KEYS = {key for key, _ in METRICS}
+META_KEYS = {"rounds", "python", "numba", "numpy", "cpu", "time_s"}
+
+
+def _check(result: dict[str, object], worlds: tuple[str, ...]) -> None:
+    assert set(result) == {*worlds, "meta"}
+    for name in worlds:
+        per = result[name]
+        assert isinstance(per, dict)
+        assert KEYS <= set(per), KEYS - set(per)
+        for key in KEYS:
+            value = per[key]
+            assert isinstance(value, float) and math.isfinite(value) and value > 0, (name, key, value)
+    meta = result["meta"]
+    assert isinstance(meta, dict)
+    assert META_KEYS <= set(meta)
+    assert meta["time_s"] > 0
+
+
+def test_run_bench_small() -> None:
+    worlds = ("small_room", "office")
+    result = run_bench(worlds=worlds, rounds=1, n_poses=20, duration_s=0.01)
+    _check(result, worlds)
+    assert result["meta"]["rounds"] == 1
+    table = format_bench(result)
+    for name in worlds:
+        assert name in table
+    for key in KEYS:
+        assert key in table
+
+
+def test_random_free_poses_keep_clearance() -> None:
+    grid = load_map("office").grid
+    poses = random_free_poses(grid, np.random.default_rng(3), 500)
+    ix, iy = grid.world_to_cell(poses[:, 0], poses[:, 1])
+    assert (grid.clearance_m[iy, ix] >= 0.4).all()
+    assert np.all((poses[:, 2] >= -math.pi) & (poses[:, 2] < math.pi))
+    again = random_free_poses(grid, np.random.default_rng(3), 500)
+    np.testing.assert_array_equal(poses, again)
+
+
+def test_bench_cli_json() -> None:
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "wallfollow.cli",
+            "bench",
+            "--json",
+            "--rounds",
+            "1",
+            "--n-poses",
+            "20",
+            "--duration-s",
+            "0.01",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(proc.stdout)
+    _check(result, ("office", "hospital"))
