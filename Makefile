@@ -25,7 +25,8 @@ pytest: $(STAMP)
 	$(BIN)/pytest
 
 reproduce: $(STAMP)
-	$(BIN)/wallfollow reproduce
+	$(BIN)/wallfollow train --config paper --out runs/paper --force
+	$(BIN)/wallfollow evaluate runs/paper --world office --episodes 10
 
 bench: $(STAMP)
 	$(BIN)/wallfollow bench --json

@@ -11,9 +11,8 @@ from hypothesis import strategies as st
 
 from tests import naive
 from tests.conftest import box_grid, random_grid
-from wallfollow.sim import _kernels
 from wallfollow.sim.grid import OccupancyGrid
-from wallfollow.sim.laser import LaserSpec, RangeRegions
+from wallfollow.sim.laser import LaserSpec, RangeRegions, cast_rays
 from wallfollow.sim.world import World
 
 PAPER_REGIONS = RangeRegions((-45.0, -15.0, 15.0, 75.0, 135.0), 0.5, 1.0)
@@ -45,18 +44,7 @@ def test_ray_caster_agrees_with_naive_oracle_on_10000_beams() -> None:
         angles = rng.uniform(-math.pi, math.pi, n)
         angles[:10] = rng.choice([0.0, math.pi / 2, math.pi, -math.pi / 2], 10)  # axis-aligned beams too
         max_range = float(rng.uniform(0.5, 3.0))
-        out = np.empty(n)
-        _kernels.cast_rays(
-            grid.occupied,
-            grid.clearance_lb_m,
-            grid.resolution_m,
-            grid.origin_m[0],
-            grid.origin_m[1],
-            starts,
-            angles,
-            max_range,
-            out,
-        )
+        out = cast_rays(grid, starts, angles, max_range)
         for i in range(n):
             ref = naive.ray_range(grid, starts[i, 0], starts[i, 1], angles[i], max_range)
             assert abs(out[i] - ref) <= grid.resolution_m, (i, out[i], ref)

@@ -3,7 +3,7 @@
 Kernels do arithmetic on arrays and scalars only; the plain-Python wrappers in ``grid``, ``laser`` and
 ``world`` validate, allocate and document. Every kernel takes N robots (arrays of poses).
 
-Grid conventions shared by every kernel: ``occupied[iy, ix]`` is True for an obstacle cell; cell (ix, iy)
+Grid conventions shared by every kernel: ``free[iy, ix] == 0`` is True for an obstacle cell; cell (ix, iy)
 covers x in [origin_x + ix*res, origin_x + (ix+1)*res) and likewise y (row 0 is the lowest y). Outside the
 grid is free space. ``clear_lb[iy, ix]`` is a lower bound [m] on the distance from any point of the cell to
 any obstacle cell, which lets a ray skip through free space in one step (sphere tracing) instead of visiting
@@ -31,8 +31,7 @@ _DDA_EXIT_CELLS = 3.0  # leave the cell walk for sphere tracing where the free r
 
 @njit(cache=True, inline="always")
 def _trace(
-    occupied: np.ndarray,
-    clear_lb: np.ndarray,
+    free: np.ndarray,
     res: float,
     gx: float,
     gy: float,
@@ -45,7 +44,7 @@ def _trace(
     Returns inf if there is none within ``t_max_cells``. (gx, gy) are grid coordinates: metres from the
     grid origin divided by the resolution.
     """
-    ny, nx = occupied.shape
+    ny, nx = free.shape
     # The part of the ray inside the grid box [0, nx] x [0, ny] (slab method).
     t_in = 0.0
     t_out = _INF
@@ -75,9 +74,9 @@ def _trace(
         py = gy + t * s
         ix = min(max(int(math.floor(px)), 0), nx - 1)
         iy = min(max(int(math.floor(py)), 0), ny - 1)
-        if occupied[iy, ix]:
+        if free[iy, ix] == 0:
             return t
-        free_cells = clear_lb[iy, ix] / res
+        free_cells = free[iy, ix] - 1.0
         if free_cells > _SPHERE_MIN_CELLS:
             t += free_cells - _SPHERE_MARGIN_CELLS
             if t > t_max_cells or t >= t_out:
@@ -120,16 +119,15 @@ def _trace(
                 t_next_y += dt_y
             if t > t_max_cells or ix < 0 or ix >= nx or iy < 0 or iy >= ny:
                 return _INF
-            if occupied[iy, ix]:
+            if free[iy, ix] == 0:
                 return t
-            if clear_lb[iy, ix] / res > _DDA_EXIT_CELLS:
+            if free[iy, ix] - 1.0 > _DDA_EXIT_CELLS:
                 break
 
 
 @njit(cache=True)
 def cast_rays(
-    occupied: np.ndarray,
-    clear_lb: np.ndarray,
+    free: np.ndarray,
     res: float,
     origin_x: float,
     origin_y: float,
@@ -143,14 +141,13 @@ def cast_rays(
     for i in range(starts.shape[0]):
         gx = (starts[i, 0] - origin_x) / res
         gy = (starts[i, 1] - origin_y) / res
-        t = _trace(occupied, clear_lb, res, gx, gy, math.cos(angles[i]), math.sin(angles[i]), t_max)
+        t = _trace(free, res, gx, gy, math.cos(angles[i]), math.sin(angles[i]), t_max)
         out[i] = min(t * res, max_range_m)
 
 
 @njit(cache=True)
 def scan(
-    occupied: np.ndarray,
-    clear_lb: np.ndarray,
+    free: np.ndarray,
     res: float,
     origin_x: float,
     origin_y: float,
@@ -175,14 +172,13 @@ def scan(
         for b in range(beam_cos.shape[0]):
             c = beam_cos[b] * ct - beam_sin[b] * st
             s = beam_sin[b] * ct + beam_cos[b] * st
-            t = _trace(occupied, clear_lb, res, gx, gy, c, s, t_max)
+            t = _trace(free, res, gx, gy, c, s, t_max)
             out[n, b] = min(t * res, max_range_m)
 
 
 @njit(cache=True, inline="always")
 def _classify_one(
-    occupied: np.ndarray,
-    clear_lb: np.ndarray,
+    free: np.ndarray,
     res: float,
     origin_x: float,
     origin_y: float,
@@ -215,10 +211,10 @@ def _classify_one(
     ly = y + mount[0] * st + mount[1] * ct
     gx = (lx - origin_x) / res
     gy = (ly - origin_y) / res
-    ny, nx = occupied.shape
+    ny, nx = free.shape
     ix = int(math.floor(gx))
     iy = int(math.floor(gy))
-    if 0 <= ix < nx and 0 <= iy < ny and clear_lb[iy, ix] > cutoff_m + res:
+    if 0 <= ix < nx and 0 <= iy < ny and (free[iy, ix] - 1.0) * res > cutoff_m + res:
         for r in range(n_regions):
             out_row[r] = miss_class
         return
@@ -232,7 +228,7 @@ def _classify_one(
             continue
         c = beam_cos[b] * ct - beam_sin[b] * st
         s = beam_sin[b] * ct + beam_cos[b] * st
-        t = _trace(occupied, clear_lb, res, gx, gy, c, s, min(cutoff_cells, region_min[r]))
+        t = _trace(free, res, gx, gy, c, s, min(cutoff_cells, region_min[r]))
         if t < region_min[r]:
             region_min[r] = t
     for r in range(n_regions):
@@ -250,8 +246,7 @@ def _classify_one(
 
 @njit(cache=True)
 def classify(
-    occupied: np.ndarray,
-    clear_lb: np.ndarray,
+    free: np.ndarray,
     res: float,
     origin_x: float,
     origin_y: float,
@@ -269,8 +264,7 @@ def classify(
     region_min = np.empty(out.shape[1])
     for n in range(poses.shape[0]):
         _classify_one(
-            occupied,
-            clear_lb,
+            free,
             res,
             origin_x,
             origin_y,
@@ -290,9 +284,9 @@ def classify(
 
 
 @njit(cache=True, inline="always")
-def _segment_hits(occupied: np.ndarray, ax: float, ay: float, bx: float, by: float) -> bool:
+def _segment_hits(free: np.ndarray, ax: float, ay: float, bx: float, by: float) -> bool:
     """True if the segment a-b [cells] passes through any obstacle cell (supercover walk)."""
-    ny, nx = occupied.shape
+    ny, nx = free.shape
     ix = int(math.floor(ax))
     iy = int(math.floor(ay))
     end_x = int(math.floor(bx))
@@ -325,7 +319,7 @@ def _segment_hits(occupied: np.ndarray, ax: float, ay: float, bx: float, by: flo
         dt_y = _INF
     n_steps = abs(end_x - ix) + abs(end_y - iy)
     for _ in range(n_steps + 1):
-        if 0 <= ix < nx and 0 <= iy < ny and occupied[iy, ix]:
+        if 0 <= ix < nx and 0 <= iy < ny and free[iy, ix] == 0:
             return True
         if t_next_x < t_next_y:
             ix += step_x
@@ -338,8 +332,7 @@ def _segment_hits(occupied: np.ndarray, ax: float, ay: float, bx: float, by: flo
 
 @njit(cache=True, inline="always")
 def _collides(
-    occupied: np.ndarray,
-    clear_lb: np.ndarray,
+    free: np.ndarray,
     res: float,
     origin_x: float,
     origin_y: float,
@@ -355,16 +348,16 @@ def _collides(
     footprint point more than half a cell per sub-step cannot get one inside without crossing the
     boundary first (the movement kernel relies on this; :func:`collides` adds the interior test).
     """
-    ny, nx = occupied.shape
+    ny, nx = free.shape
     gx = (x - origin_x) / res
     gy = (y - origin_y) / res
     ix = int(math.floor(gx))
     iy = int(math.floor(gy))
     inside = 0 <= ix < nx and 0 <= iy < ny
     if inside:
-        if occupied[iy, ix]:
+        if free[iy, ix] == 0:
             return True
-        if clear_lb[iy, ix] > radius_m:
+        if (free[iy, ix] - 1.0) * res > radius_m:
             return False
     ct = math.cos(theta)
     st = math.sin(theta)
@@ -374,7 +367,7 @@ def _collides(
     for i in range(k):
         qx = gx + (footprint[i, 0] * ct - footprint[i, 1] * st) / res
         qy = gy + (footprint[i, 0] * st + footprint[i, 1] * ct) / res
-        if _segment_hits(occupied, px, py, qx, qy):
+        if _segment_hits(free, px, py, qx, qy):
             return True
         px = qx
         py = qy
@@ -382,12 +375,12 @@ def _collides(
 
 
 @njit(cache=True, inline="always")
-def _interior_hits(occupied: np.ndarray, poly: np.ndarray) -> bool:
+def _interior_hits(free: np.ndarray, poly: np.ndarray) -> bool:
     """True if any obstacle cell has its centre inside the polygon ``poly`` (K, 2) [cells] (scanline).
 
     Together with the boundary walk this makes a collision test exact for cells lying wholly inside.
     """
-    ny, nx = occupied.shape
+    ny, nx = free.shape
     k = poly.shape[0]
     y_lo = max(int(math.floor(poly[:, 1].min() - 0.5)), 0)
     y_hi = min(int(math.ceil(poly[:, 1].max() - 0.5)), ny - 1)
@@ -406,15 +399,14 @@ def _interior_hits(occupied: np.ndarray, poly: np.ndarray) -> bool:
             x_lo = max(int(math.ceil(xs[j] - 0.5)), 0)
             x_hi = min(int(math.floor(xs[j + 1] - 0.5)), nx - 1)
             for ix in range(x_lo, x_hi + 1):
-                if occupied[iy, ix]:
+                if free[iy, ix] == 0:
                     return True
     return False
 
 
 @njit(cache=True)
 def collides(
-    occupied: np.ndarray,
-    clear_lb: np.ndarray,
+    free: np.ndarray,
     res: float,
     origin_x: float,
     origin_y: float,
@@ -427,20 +419,19 @@ def collides(
     poly = np.empty_like(footprint)
     for n in range(poses.shape[0]):
         x, y, th = poses[n, 0], poses[n, 1], poses[n, 2]
-        hit = _collides(occupied, clear_lb, res, origin_x, origin_y, x, y, th, footprint, radius_m)
-        if not hit and _near_obstacle(occupied, clear_lb, res, origin_x, origin_y, x, y, radius_m):
+        hit = _collides(free, res, origin_x, origin_y, x, y, th, footprint, radius_m)
+        if not hit and _near_obstacle(free, res, origin_x, origin_y, x, y, radius_m):
             ct, st = math.cos(th), math.sin(th)
             for i in range(footprint.shape[0]):
                 poly[i, 0] = (x + footprint[i, 0] * ct - footprint[i, 1] * st - origin_x) / res
                 poly[i, 1] = (y + footprint[i, 0] * st + footprint[i, 1] * ct - origin_y) / res
-            hit = _interior_hits(occupied, poly)
+            hit = _interior_hits(free, poly)
         out[n] = hit
 
 
 @njit(cache=True, inline="always")
 def _near_obstacle(
-    occupied: np.ndarray,
-    clear_lb: np.ndarray,
+    free: np.ndarray,
     res: float,
     origin_x: float,
     origin_y: float,
@@ -449,10 +440,10 @@ def _near_obstacle(
     radius_m: float,
 ) -> bool:
     """False only where the distance field proves no obstacle within ``radius_m`` of (x, y) [m]."""
-    ny, nx = occupied.shape
+    ny, nx = free.shape
     ix = int(math.floor((x - origin_x) / res))
     iy = int(math.floor((y - origin_y) / res))
-    return not (0 <= ix < nx and 0 <= iy < ny and clear_lb[iy, ix] > radius_m)
+    return not (0 <= ix < nx and 0 <= iy < ny and (free[iy, ix] - 1.0) * res > radius_m)
 
 
 @njit(cache=True, inline="always")
@@ -463,8 +454,7 @@ def _wrap_angle(a: float) -> float:
 
 @njit(cache=True, inline="always")
 def _move_one(
-    occupied: np.ndarray,
-    clear_lb: np.ndarray,
+    free: np.ndarray,
     res: float,
     origin_x: float,
     origin_y: float,
@@ -503,9 +493,7 @@ def _move_one(
             else:
                 nx_ += v_mps * h * math.cos(nth)
                 ny_ += v_mps * h * math.sin(nth)
-            if collide and _collides(
-                occupied, clear_lb, res, origin_x, origin_y, nx_, ny_, nth, footprint, radius_m
-            ):
+            if collide and _collides(free, res, origin_x, origin_y, nx_, ny_, nth, footprint, radius_m):
                 pose[0] = x
                 pose[1] = y
                 pose[2] = th
@@ -521,8 +509,7 @@ def _move_one(
 
 @njit(cache=True)
 def move(
-    occupied: np.ndarray,
-    clear_lb: np.ndarray,
+    free: np.ndarray,
     res: float,
     origin_x: float,
     origin_y: float,
@@ -539,8 +526,7 @@ def move(
     """Batched kinematics with stall: move every robot ``cycles`` cycles of ``dt_s`` under its command."""
     for n in range(poses.shape[0]):
         stalled[n] = _move_one(
-            occupied,
-            clear_lb,
+            free,
             res,
             origin_x,
             origin_y,
@@ -558,8 +544,7 @@ def move(
 
 @njit(cache=True)
 def step_and_classify(
-    occupied: np.ndarray,
-    clear_lb: np.ndarray,
+    free: np.ndarray,
     res: float,
     origin_x: float,
     origin_y: float,
@@ -585,8 +570,7 @@ def step_and_classify(
     region_min = np.empty(classes.shape[1])
     for n in range(poses.shape[0]):
         stalled[n] = _move_one(
-            occupied,
-            clear_lb,
+            free,
             res,
             origin_x,
             origin_y,
@@ -601,8 +585,7 @@ def step_and_classify(
             collide,
         )
         _classify_one(
-            occupied,
-            clear_lb,
+            free,
             res,
             origin_x,
             origin_y,

@@ -116,6 +116,14 @@ class OccupancyGrid:
         """
         return np.ascontiguousarray(self.clearance_m - math.sqrt(2.0) * self.resolution_m)
 
+    @cached_property
+    def free_radius(self) -> NDArray[np.uint8]:
+        """The kernels' one-byte map: 0 on obstacles, else 1 + floor(clearance_lb_m / resolution) (<= 255)."""
+        cells = np.floor(np.maximum(self.clearance_lb_m, 0.0) / self.resolution_m)
+        out = (1 + np.minimum(cells, 254)).astype(np.uint8)
+        out[self.occupied] = 0
+        return np.ascontiguousarray(out)
+
     @classmethod
     def from_bitmap(
         cls,

@@ -11,6 +11,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wallfollow.errors import WallfollowError
+from wallfollow.sim import _kernels
+from wallfollow.sim.grid import OccupancyGrid
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -112,3 +114,27 @@ class RangeRegions:
 def regions_from_bounds(bounds_deg: Sequence[float], low_m: float, high_m: float) -> RangeRegions:
     """Convenience constructor from any sequence of bounds."""
     return RangeRegions(tuple(float(x) for x in bounds_deg), float(low_m), float(high_m))
+
+
+def cast_rays(
+    grid: OccupancyGrid, starts_m: FloatArray, angles_rad: FloatArray, max_range_m: float
+) -> FloatArray:
+    """Range [m] of single rays from ``starts_m`` (k, 2) at world angles ``angles_rad`` (k,), capped."""
+    starts = np.ascontiguousarray(np.asarray(starts_m, dtype=np.float64).reshape(-1, 2))
+    angles = np.ascontiguousarray(np.asarray(angles_rad, dtype=np.float64).reshape(-1))
+    if angles.shape[0] != starts.shape[0] or not (np.isfinite(starts).all() and np.isfinite(angles).all()):
+        raise WallfollowError("cast_rays needs finite starts (k, 2) and angles (k,)")
+    if not (max_range_m > 0 and math.isfinite(max_range_m)):
+        raise WallfollowError(f"max_range_m must be positive, got {max_range_m}")
+    out = np.empty(starts.shape[0])
+    _kernels.cast_rays(
+        grid.free_radius,
+        grid.resolution_m,
+        grid.origin_m[0],
+        grid.origin_m[1],
+        starts,
+        angles,
+        max_range_m,
+        out,
+    )
+    return out

@@ -59,8 +59,7 @@ class World:
         self.collisions = collisions
         self.cycle_s = float(cycle_s)
         self.max_substep_m = grid.resolution_m / 2.0  # no footprint point moves more than this per sub-step
-        self._occ = grid.occupied
-        self._clear = grid.clearance_lb_m
+        self._free = grid.free_radius
         self._res = float(grid.resolution_m)
         self._ox, self._oy = (float(v) for v in grid.origin_m)
         self._footprint = self.robot.footprint
@@ -129,8 +128,7 @@ class World:
         """Hold each robot's command (v [m/s], omega [rad/s]) for ``cycles`` cycles; returns stall flags."""
         cmd = self._commands(commands)
         _kernels.move(
-            self._occ,
-            self._clear,
+            self._free,
             self._res,
             self._ox,
             self._oy,
@@ -150,8 +148,7 @@ class World:
         """Full scans (N, beams) [m]; Gaussian noise from ``rng`` if the laser has noise_std_m > 0."""
         out = np.empty((self.n_robots, self.laser.beams))
         _kernels.scan(
-            self._occ,
-            self._clear,
+            self._free,
             self._res,
             self._ox,
             self._oy,
@@ -187,8 +184,7 @@ class World:
             )
         out = np.empty((self.n_robots, regions.n_regions), dtype=np.int8)
         _kernels.classify(
-            self._occ,
-            self._clear,
+            self._free,
             self._res,
             self._ox,
             self._oy,
@@ -225,8 +221,7 @@ class World:
             self._use_regions(regions)
         classes = self._classes
         _kernels.step_and_classify(
-            self._occ,
-            self._clear,
+            self._free,
             self._res,
             self._ox,
             self._oy,
@@ -257,6 +252,6 @@ class World:
         arr = np.ascontiguousarray(np.asarray(poses, dtype=np.float64).reshape(-1, 3))
         out = np.empty(arr.shape[0], dtype=np.bool_)
         _kernels.collides(
-            self._occ, self._clear, self._res, self._ox, self._oy, arr, self._footprint, self._radius_m, out
+            self._free, self._res, self._ox, self._oy, arr, self._footprint, self._radius_m, out
         )
         return out

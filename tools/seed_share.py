@@ -1,0 +1,62 @@
+"""How many training seeds learn a clean wall follower: the measurement behind the `robust` config.
+
+For each seed: train the config's full curriculum, then run the greedy policy in `small_room` for 120 s
+from 10 seeded start poses; a seed passes when at least 8 runs have no stall and the reward region reads
+GOOD for at least 70% of all states. Also prints the mean greedy survival time of the trained policy and of
+the untrained (all-zero Q) policy from the same starts.
+
+    python tools/seed_share.py --config paper --seeds 20 [--set agent.gamma=0.9 ...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+
+from wallfollow.agent.policy import GreedyPolicy
+from wallfollow.config import apply_overrides, load_config
+from wallfollow.evaluate import clean_follower, evaluate_policy
+from wallfollow.train import train
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--config", default="paper")
+    parser.add_argument("--seeds", type=int, default=20)
+    parser.add_argument("--first-seed", type=int, default=0)
+    parser.add_argument("--set", action="append", default=[])
+    args = parser.parse_args()
+    base = apply_overrides(load_config(args.config), args.set)
+    rows = []
+    t0 = time.perf_counter()
+    for seed in range(args.first_seed, args.first_seed + args.seeds):
+        cfg = apply_overrides(base, [f"seed={seed}"])
+        result = train(cfg)
+        trained = evaluate_policy(cfg, GreedyPolicy(result.q), "small_room", 10, 120.0, seed=seed)
+        zero_q = GreedyPolicy(np.zeros_like(result.q))
+        untrained = evaluate_policy(cfg, zero_q, "small_room", 10, 120.0, seed=seed)
+        states = np.concatenate([r.reward_region_good for r in trained])
+        rows.append(
+            {
+                "seed": seed,
+                "clean": clean_follower(trained),
+                "no_stall_runs": sum(r.end != "stall" for r in trained),
+                "good_fraction": round(float(states.mean()), 3),
+                "survival_s": round(float(np.mean([r.sim_s for r in trained])), 2),
+                "untrained_survival_s": round(float(np.mean([r.sim_s for r in untrained])), 2),
+                "states_per_s": round(result.states / result.wall_s),
+            }
+        )
+        print(json.dumps(rows[-1]), flush=True)
+    clean = sum(r["clean"] for r in rows)
+    print(
+        f"{args.config} {' '.join(args.set)}: {clean}/{len(rows)} seeds clean; "
+        f"{time.perf_counter() - t0:.0f} s"
+    )
+
+
+if __name__ == "__main__":
+    main()
