@@ -140,7 +140,9 @@ def test_scan_to_state(encoder: StateEncoder, bearings: NDArray[np.float64]) -> 
         ((-45.0, -15.0, 15.0, 45.0, 75.0, 105.0, 135.0), 729),
     ],
 )
-def test_more_regions_from_config(bounds: tuple[float, ...], n_states: int, bearings: NDArray[np.float64]) -> None:
+def test_more_regions_from_config(
+    bounds: tuple[float, ...], n_states: int, bearings: NDArray[np.float64]
+) -> None:
     """5 and 6 regions from config bounds give 3^5 = 243 and 3^6 = 729 states, each region with beams."""
     enc = StateEncoder(EncoderConfig(region_bounds_deg=bounds))
     assert enc.n_regions == len(bounds) - 1

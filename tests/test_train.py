@@ -253,7 +253,7 @@ def test_driving_into_a_wall_stalls_and_terminates() -> None:
 
 
 def test_time_cap_truncates(tmp_path: Path) -> None:
-    """In an open room, forward for longer than max_episode_s: truncated (not terminated) at exactly the cap."""
+    """In an open room, forward past max_episode_s: truncated (not terminated) at exactly the cap."""
     cfg = load_config("paper")
     task = WallFollowTask(cfg, str(_open_world(tmp_path)), 2.0)
     steps = _drive_forward(task, np.array([0.0, 0.0, 0.0]))

@@ -74,6 +74,10 @@ class World:
         self._beam_sin = self.laser.beam_sin
         self._max_range_m = float(self.laser.max_range_m)
         self._noisy = self.laser.noise_std_m > 0
+        # Kernel arguments in the groups every kernel takes them: map, body, laser beams.
+        self._map = (self._free, self._res, self._ox, self._oy)
+        self._body = (self._footprint, self._radius_m, self.max_substep_m, self.collisions)
+        self._beams = (self._mount, self._beam_cos, self._beam_sin)
 
     @property
     def n_robots(self) -> int:
@@ -127,38 +131,13 @@ class World:
     def step(self, commands: FloatArray | Commands, cycles: int = 1) -> BoolArray:
         """Hold each robot's command (v [m/s], omega [rad/s]) for ``cycles`` cycles; returns stall flags."""
         cmd = self._commands(commands)
-        _kernels.move(
-            self._free,
-            self._res,
-            self._ox,
-            self._oy,
-            self._poses,
-            cmd,
-            self.cycle_s,
-            int(cycles),
-            self._footprint,
-            self._radius_m,
-            self.max_substep_m,
-            self.collisions,
-            self._stalled,
-        )
+        _kernels.move(*self._map, self._poses, cmd, self.cycle_s, int(cycles), *self._body, self._stalled)
         return self._stalled.copy()
 
     def scan(self, rng: np.random.Generator | None = None) -> FloatArray:
         """Full scans (N, beams) [m]; Gaussian noise from ``rng`` if the laser has noise_std_m > 0."""
         out = np.empty((self.n_robots, self.laser.beams))
-        _kernels.scan(
-            self._free,
-            self._res,
-            self._ox,
-            self._oy,
-            self._poses,
-            self._mount,
-            self.laser.beam_cos,
-            self.laser.beam_sin,
-            self.laser.max_range_m,
-            out,
-        )
+        _kernels.scan(*self._map, self._poses, *self._beams, self._max_range_m, out)
         if self.laser.noise_std_m > 0:
             if rng is None:
                 raise WallfollowError("a noisy laser needs a random Generator to scan")
@@ -183,20 +162,9 @@ class World:
                 "the fast state path needs a noise-free laser; use scan() and classify_ranges"
             )
         out = np.empty((self.n_robots, regions.n_regions), dtype=np.int8)
+        low, high = regions.low_m, regions.high_m
         _kernels.classify(
-            self._free,
-            self._res,
-            self._ox,
-            self._oy,
-            self._poses,
-            self._mount,
-            self.laser.beam_cos,
-            self.laser.beam_sin,
-            self._region_of_beam,
-            self.laser.max_range_m,
-            regions.low_m,
-            regions.high_m,
-            out,
+            *self._map, self._poses, *self._beams, self._region_of_beam, self._max_range_m, low, high, out
         )
         return out
 
@@ -221,28 +189,9 @@ class World:
             self._use_regions(regions)
         classes = self._classes
         _kernels.step_and_classify(
-            self._free,
-            self._res,
-            self._ox,
-            self._oy,
-            self._poses,
-            cmd,
-            self.cycle_s,
-            int(cycles),
-            self._footprint,
-            self._radius_m,
-            self.max_substep_m,
-            self.collisions,
-            self._mount,
-            self._beam_cos,
-            self._beam_sin,
-            self._region_of_beam,
-            self._max_range_m,
-            regions.low_m,
-            regions.high_m,
-            self._stalled,
-            classes,
-        )
+            *self._map, self._poses, cmd, self.cycle_s, int(cycles), *self._body, *self._beams,
+            self._region_of_beam, self._max_range_m, regions.low_m, regions.high_m, self._stalled, classes,
+        )  # fmt: skip
         if copy:
             return self._stalled.copy(), classes.copy()
         return self._stalled, classes
@@ -251,7 +200,5 @@ class World:
         """Whether the footprint at each pose (k, 3) touches an obstacle."""
         arr = np.ascontiguousarray(np.asarray(poses, dtype=np.float64).reshape(-1, 3))
         out = np.empty(arr.shape[0], dtype=np.bool_)
-        _kernels.collides(
-            self._free, self._res, self._ox, self._oy, arr, self._footprint, self._radius_m, out
-        )
+        _kernels.collides(*self._map, arr, self._footprint, self._radius_m, out)
         return out
