@@ -353,4 +353,8 @@ def apply_overrides(cfg: Config, overrides: list[str]) -> Config:
         if not isinstance(node, dict) or last not in node:
             raise WallfollowError("unknown key", key)
         node[last] = _parse_value(raw.strip())
+    for st in data["stages"]:  # a relative world path is relative to where the user typed it
+        w = st.get("world") if isinstance(st, dict) else None
+        if isinstance(w, str) and w not in BUILTIN_WORLDS and Path(w).is_file() and not Path(w).is_absolute():
+            st["world"] = str(Path(w).resolve())
     return validate(_from_dict(Config, data))

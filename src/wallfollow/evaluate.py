@@ -9,7 +9,7 @@ from numpy.typing import NDArray
 
 from wallfollow.agent.policy import Policy
 from wallfollow.config import Config
-from wallfollow.encoding import GOOD
+from wallfollow.encoding import GOOD, HIGH
 from wallfollow.task import WallFollowTask
 
 EVAL_SEED_OFFSET = 1_000_003  # evaluation starts never share a stream with training seeds
@@ -27,6 +27,23 @@ class Rollout:
     sim_s: float
     distance_m: float
     reward_region_good: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=np.bool_))
+    reward_region_high: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=np.bool_))
+    state_s: float = 0.25
+
+    @property
+    def survival_s(self) -> float:
+        """Time [s] to a stall or to losing the wall, or the whole run if neither happened.
+
+        The wall is lost when the reward region's final unbroken run of HIGH readings began; the task
+        only ends the episode ``lost_wall_s`` later, and that wait is not counted as following the wall.
+        """
+        if self.end != "lost_wall":
+            return self.sim_s
+        high = self.reward_region_high
+        k = high.size
+        while k > 0 and high[k - 1]:
+            k -= 1
+        return k * self.state_s
 
 
 def rollout(
@@ -49,10 +66,10 @@ def rollout(
         if step.terminated or step.truncated:
             break
     st = np.asarray(states, dtype=np.int64)
-    good = np.array([task.encoder.reward_class(int(x)) == GOOD for x in st[1:]], dtype=np.bool_)
+    classes = np.array([task.encoder.reward_class(int(x)) for x in st], dtype=np.int64)
     return Rollout(
         np.asarray(poses), st, np.asarray(actions, dtype=np.int64), np.asarray(rewards), step.end,
-        task.sim_s, task.distance_m, good,
+        task.sim_s, task.distance_m, classes[1:] == GOOD, classes == HIGH, task.state_s,
     )  # fmt: skip
 
 

@@ -16,6 +16,7 @@ import io
 import json
 import os
 import shutil
+import zipfile
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
@@ -62,16 +63,22 @@ def save_npz(path: Path, **arrays: NDArray[Any]) -> None:
 def load_q(path: Path) -> tuple[NDArray[np.float64], NDArray[np.int64] | None]:
     """Q (states, actions) and visit counts (or None) from an ``.npz``, validated; never unpickles."""
     try:
-        with np.load(path, allow_pickle=False) as data:
+        loaded = np.load(path, allow_pickle=False)
+    except FileNotFoundError:
+        raise WallfollowError("Q file not found", str(path)) from None
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+        raise WallfollowError(f"cannot read Q file: {exc}", str(path)) from None
+    if not isinstance(loaded, np.lib.npyio.NpzFile):
+        raise WallfollowError("not an .npz archive with an array 'q'", str(path))
+    try:
+        with loaded as data:
             if "q" not in data.files:
                 raise WallfollowError("no array 'q' in the file", str(path))
             q = np.asarray(data["q"])
             visits = np.asarray(data["visits"]) if "visits" in data.files else None
     except WallfollowError:
         raise
-    except FileNotFoundError:
-        raise WallfollowError("Q file not found", str(path)) from None
-    except (OSError, ValueError, EOFError) as exc:
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
         raise WallfollowError(f"cannot read Q file: {exc}", str(path)) from None
     if q.ndim != 2 or q.shape[1] != 3 or q.shape[0] < 1 or q.dtype != np.float64:
         raise WallfollowError(f"Q must be a float64 array (states, 3), got {q.dtype} {q.shape}", str(path))

@@ -134,7 +134,7 @@ class WallFollowTask:
         self.steps = 0
         self.distance_m = 0.0
         self._was_good = self._reward_class[self.state] == GOOD
-        self._high_run = 1 if self._reward_class[self.state] == HIGH else 0
+        self._high_run = 0  # HIGH readings counted per step: lost after lost_wall_s of steps
         self._xy = (float(start[0]), float(start[1]))
         return self.state
 
