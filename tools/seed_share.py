@@ -2,7 +2,7 @@
 
 For each seed: train the config's full curriculum, then run the greedy policy in `small_room` for 120 s
 from 10 seeded start poses; a seed passes when at least 8 runs have no stall and the reward region reads
-GOOD for at least 70% of all states. Also prints the mean greedy survival time of the trained policy and of
+GOOD for at least 70% of all states. Also prints the mean greedy episode length of the trained policy and of
 the untrained (all-zero Q) policy from the same starts.
 
     python tools/seed_share.py --config paper --seeds 20 [--set agent.gamma=0.9 ...]
@@ -45,8 +45,8 @@ def main() -> None:
                 "clean": clean_follower(trained),
                 "no_stall_runs": sum(r.end != "stall" for r in trained),
                 "good_fraction": round(float(states.mean()), 3),
-                "survival_s": round(float(np.mean([r.sim_s for r in trained])), 2),
-                "untrained_survival_s": round(float(np.mean([r.sim_s for r in untrained])), 2),
+                "mean_episode_s": round(float(np.mean([r.sim_s for r in trained])), 2),
+                "untrained_mean_episode_s": round(float(np.mean([r.sim_s for r in untrained])), 2),
                 "states_per_s": round(result.states / result.wall_s),
             }
         )
