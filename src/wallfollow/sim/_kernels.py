@@ -45,23 +45,30 @@ def _trace(
     grid origin divided by the resolution.
     """
     ny, nx = free.shape
+    # Per-ray constants of the cell walk: direction of each step, and the ray length per cell crossed.
+    inv_c = 1.0 / c if c != 0.0 else _INF
+    inv_s = 1.0 / s if s != 0.0 else _INF
+    step_x = 1 if c > 0.0 else (-1 if c < 0.0 else 0)
+    step_y = 1 if s > 0.0 else (-1 if s < 0.0 else 0)
+    dt_x = abs(inv_c)
+    dt_y = abs(inv_s)
     # The part of the ray inside the grid box [0, nx] x [0, ny] (slab method).
     t_in = 0.0
     t_out = _INF
     if c > 0.0:
-        t_in = max(t_in, (0.0 - gx) / c)
-        t_out = min(t_out, (nx - gx) / c)
+        t_in = max(t_in, -gx * inv_c)
+        t_out = min(t_out, (nx - gx) * inv_c)
     elif c < 0.0:
-        t_in = max(t_in, (nx - gx) / c)
-        t_out = min(t_out, (0.0 - gx) / c)
+        t_in = max(t_in, (nx - gx) * inv_c)
+        t_out = min(t_out, -gx * inv_c)
     elif gx < 0.0 or gx >= nx:
         return _INF
     if s > 0.0:
-        t_in = max(t_in, (0.0 - gy) / s)
-        t_out = min(t_out, (ny - gy) / s)
+        t_in = max(t_in, -gy * inv_s)
+        t_out = min(t_out, (ny - gy) * inv_s)
     elif s < 0.0:
-        t_in = max(t_in, (ny - gy) / s)
-        t_out = min(t_out, (0.0 - gy) / s)
+        t_in = max(t_in, (ny - gy) * inv_s)
+        t_out = min(t_out, -gy * inv_s)
     elif gy < 0.0 or gy >= ny:
         return _INF
     if t_in > t_out or t_in > t_max_cells:
@@ -72,11 +79,13 @@ def _trace(
         # Sphere phase: jump through the free disc around the current point.
         px = gx + t * c
         py = gy + t * s
-        ix = min(max(int(math.floor(px)), 0), nx - 1)
-        iy = min(max(int(math.floor(py)), 0), ny - 1)
-        if free[iy, ix] == 0:
+        # Inside the box px, py lie in [0, n] up to rounding, where truncation is the floor.
+        ix = min(max(int(px), 0), nx - 1)
+        iy = min(max(int(py), 0), ny - 1)
+        v = free[iy, ix]
+        if v == 0:
             return t
-        free_cells = free[iy, ix] - 1.0
+        free_cells = v - 1.0
         if free_cells > _SPHERE_MIN_CELLS:
             t += free_cells - _SPHERE_MARGIN_CELLS
             if t > t_max_cells or t >= t_out:
@@ -84,30 +93,8 @@ def _trace(
             continue
 
         # Cell phase: exact Amanatides-Woo walk from the current cell.
-        if c > 0.0:
-            step_x = 1
-            t_next_x = t + (ix + 1 - px) / c
-            dt_x = 1.0 / c
-        elif c < 0.0:
-            step_x = -1
-            t_next_x = t + (ix - px) / c
-            dt_x = -1.0 / c
-        else:
-            step_x = 0
-            t_next_x = _INF
-            dt_x = _INF
-        if s > 0.0:
-            step_y = 1
-            t_next_y = t + (iy + 1 - py) / s
-            dt_y = 1.0 / s
-        elif s < 0.0:
-            step_y = -1
-            t_next_y = t + (iy - py) / s
-            dt_y = -1.0 / s
-        else:
-            step_y = 0
-            t_next_y = _INF
-            dt_y = _INF
+        t_next_x = t + (ix + (1 if c > 0.0 else 0) - px) * inv_c if step_x != 0 else _INF
+        t_next_y = t + (iy + (1 if s > 0.0 else 0) - py) * inv_s if step_y != 0 else _INF
         while True:
             if t_next_x < t_next_y:
                 t = t_next_x
@@ -119,9 +106,10 @@ def _trace(
                 t_next_y += dt_y
             if t > t_max_cells or ix < 0 or ix >= nx or iy < 0 or iy >= ny:
                 return _INF
-            if free[iy, ix] == 0:
+            v = free[iy, ix]
+            if v == 0:
                 return t
-            if free[iy, ix] - 1.0 > _DDA_EXIT_CELLS:
+            if v - 1.0 > _DDA_EXIT_CELLS:
                 break
 
 
