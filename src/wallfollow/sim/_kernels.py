@@ -24,9 +24,9 @@ import numpy as np
 from numba import njit
 
 _INF = math.inf
-_SPHERE_MIN_CELLS = 1.5  # sphere-trace only where the free radius exceeds this many cells
-_SPHERE_MARGIN_CELLS = 0.5  # stop this far short of the free radius
-_DDA_EXIT_CELLS = 3.0  # leave the cell walk for sphere tracing where the free radius exceeds this
+_SPHERE_MIN_CELLS = 1.0  # sphere-trace only where the free radius exceeds this many cells
+_SPHERE_MARGIN_CELLS = 0.1  # stop this far short of the free radius
+_DDA_EXIT_CELLS = 2.5  # leave the cell walk for sphere tracing where the free radius exceeds this
 
 
 @njit(cache=True, inline="always")
@@ -38,11 +38,13 @@ def _trace(
     c: float,
     s: float,
     t_max_cells: float,
+    t_start_cells: float,
 ) -> float:
     """Distance [cells] from (gx, gy) [cells] along unit direction (c, s) to the first obstacle cell.
 
     Returns inf if there is none within ``t_max_cells``. (gx, gy) are grid coordinates: metres from the
-    grid origin divided by the resolution.
+    grid origin divided by the resolution. ``t_start_cells`` is a distance known to be free of obstacles
+    in every direction (:func:`_free_start`), shared by all beams of one scan.
     """
     ny, nx = free.shape
     # Per-ray constants of the cell walk: direction of each step, and the ray length per cell crossed.
@@ -74,7 +76,9 @@ def _trace(
     if t_in > t_out or t_in > t_max_cells:
         return _INF
 
-    t = t_in
+    t = max(t_in, t_start_cells)
+    if t > t_max_cells or t >= t_out:
+        return _INF
     while True:
         # Sphere phase: jump through the free disc around the current point.
         px = gx + t * c
@@ -113,6 +117,17 @@ def _trace(
                 break
 
 
+@njit(cache=True, inline="always")
+def _free_start(free: np.ndarray, gx: float, gy: float) -> float:
+    """How far [cells] every ray from (gx, gy) [cells] may start: the free radius there, less the margin."""
+    ny, nx = free.shape
+    if 0.0 <= gx < nx and 0.0 <= gy < ny:
+        v = free[int(gy), int(gx)]
+        if v - 1.0 > _SPHERE_MIN_CELLS:
+            return v - 1.0 - _SPHERE_MARGIN_CELLS
+    return 0.0
+
+
 @njit(cache=True)
 def cast_rays(
     free: np.ndarray,
@@ -129,7 +144,8 @@ def cast_rays(
     for i in range(starts.shape[0]):
         gx = (starts[i, 0] - origin_x) / res
         gy = (starts[i, 1] - origin_y) / res
-        t = _trace(free, res, gx, gy, math.cos(angles[i]), math.sin(angles[i]), t_max)
+        t0 = _free_start(free, gx, gy)
+        t = _trace(free, res, gx, gy, math.cos(angles[i]), math.sin(angles[i]), t_max, t0)
         out[i] = min(t * res, max_range_m)
 
 
@@ -157,10 +173,11 @@ def scan(
         st = math.sin(poses[n, 2])
         gx = (poses[n, 0] + mount[0] * ct - mount[1] * st - origin_x) / res
         gy = (poses[n, 1] + mount[0] * st + mount[1] * ct - origin_y) / res
+        t0 = _free_start(free, gx, gy)
         for b in range(beam_cos.shape[0]):
             c = beam_cos[b] * ct - beam_sin[b] * st
             s = beam_sin[b] * ct + beam_cos[b] * st
-            t = _trace(free, res, gx, gy, c, s, t_max)
+            t = _trace(free, res, gx, gy, c, s, t_max, t0)
             out[n, b] = min(t * res, max_range_m)
 
 
@@ -209,6 +226,7 @@ def _classify_one(
     for r in range(n_regions):
         region_min[r] = _INF
     cutoff_cells = cutoff_m / res
+    t0 = _free_start(free, gx, gy)
     low_cells = low_m / res
     for b in range(beam_cos.shape[0]):
         r = region_of_beam[b]
@@ -216,7 +234,7 @@ def _classify_one(
             continue
         c = beam_cos[b] * ct - beam_sin[b] * st
         s = beam_sin[b] * ct + beam_cos[b] * st
-        t = _trace(free, res, gx, gy, c, s, min(cutoff_cells, region_min[r]))
+        t = _trace(free, res, gx, gy, c, s, min(cutoff_cells, region_min[r]), t0)
         if t < region_min[r]:
             region_min[r] = t
     for r in range(n_regions):
