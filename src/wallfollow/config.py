@@ -126,6 +126,7 @@ class Config:
     name: str = "paper"
     seed: int = 0
     snapshot_every: int = 50  # Q is saved every this many episodes (the paper: 50) and at the end
+    checkpoint_every_s: float = 5.0  # wall time [s] between checkpoints (also one at every Q snapshot)
     stage4_obstacle_return: bool = False  # honour `obstacle_return 0` on floorplans, as Stage 4 does
     laser: LaserConfig = field(default_factory=LaserConfig)
     robot: RobotConfig = field(default_factory=RobotConfig)
@@ -194,6 +195,8 @@ def validate(cfg: Config) -> Config:
     _check(lz.max_range_m > 0, "laser.max_range_m", "must be positive")
     _check(lz.noise_std_m >= 0, "laser.noise_std_m", "must be >= 0")
     _check(cfg.snapshot_every >= 1, "snapshot_every", "must be >= 1")
+    every_s = cfg.checkpoint_every_s
+    _check(every_s > 0, "checkpoint_every_s", f"must be positive, got {every_s}")
     _check(cfg.seed >= 0, "seed", f"must be >= 0, got {cfg.seed}")
     _check(len(cfg.stages) >= 1, "stages", "at least one stage")
     for i, st in enumerate(cfg.stages):
@@ -289,8 +292,13 @@ def from_toml_text(text: str, where: str, base_dir: Path | None = None) -> Confi
     if base_dir is not None and isinstance(data.get("stages"), list):
         for st in data["stages"]:
             w = st.get("world") if isinstance(st, dict) else None
-            if isinstance(w, str) and w not in BUILTIN_WORLDS and not Path(w).is_absolute():
-                st["world"] = str((base_dir / w).resolve())
+            if (
+                isinstance(w, str)
+                and w not in BUILTIN_WORLDS
+                and "\x00" not in w
+                and not Path(w).is_absolute()
+            ):
+                st["world"] = str((base_dir / w).resolve())  # (a NUL byte is left for validate to refuse)
     try:
         return validate(_from_dict(Config, data))
     except WallfollowError as exc:

@@ -6,7 +6,10 @@ runs/NAME/
   meta.json       versions, seed, start/end time, throughput
   episodes.csv    one row per episode
   q/EPISODE.npz   Q and visit counts every `snapshot_every` episodes and at the end (no pickle)
+  checkpoint.npz  everything needed to resume bit-identically (see ``checkpoint.py``)
 ```
+A new run directory appears complete or not at all: it is built under a temporary sibling name with its
+config and metadata, then renamed into place.
 """
 
 from __future__ import annotations
@@ -42,7 +45,11 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
         f.flush()
         os.fsync(f.fileno())
     os.replace(tmp, path)
-    dir_fd = os.open(path.parent, os.O_RDONLY)
+    _fsync_dir(path.parent)
+
+
+def _fsync_dir(folder: Path) -> None:
+    dir_fd = os.open(folder, os.O_RDONLY)
     try:
         os.fsync(dir_fd)
     finally:
@@ -58,6 +65,16 @@ def save_npz(path: Path, **arrays: NDArray[Any]) -> None:
     buf = io.BytesIO()
     np.savez(buf, **arrays)  # type: ignore[arg-type]
     atomic_write_bytes(path, buf.getvalue())
+
+
+def episodes_csv_bytes(rows: Iterable[Mapping[str, Any]]) -> bytes:
+    """The episode log as CSV bytes (floats as repr, so values round-trip exactly)."""
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=EPISODE_FIELDS, lineterminator="\n")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: repr(v) if isinstance(v, float) else v for k, v in row.items()})
+    return buf.getvalue().encode("utf-8")
 
 
 def load_q(path: Path) -> tuple[NDArray[np.float64], NDArray[np.int64] | None]:
@@ -96,18 +113,38 @@ class RunDir:
         self.path = Path(path)
 
     @classmethod
-    def create(cls, path: Path, force: bool = False) -> RunDir:
-        """A new, empty run directory; refuses an existing non-empty one unless ``force`` (then replaced)."""
+    def create(
+        cls, path: Path, force: bool = False, cfg: Config | None = None, meta: Mapping[str, Any] | None = None
+    ) -> RunDir:
+        """A new run directory, empty or holding ``cfg`` and ``meta``, renamed into place complete.
+
+        Refuses an existing non-empty one unless ``force`` (then it is replaced)."""
         path = Path(path)
         if path.exists() and (not path.is_dir() or any(path.iterdir())):
             if not force:
-                raise WallfollowError("run directory exists; use --force to replace it", str(path))
+                raise WallfollowError(
+                    "run directory exists; use --resume to continue it or --force to replace it", str(path)
+                )
             if path.is_dir():
                 shutil.rmtree(path)
             else:
                 path.unlink()
-        path.mkdir(parents=True, exist_ok=True)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        staging = cls(path.with_name(f".{path.name}.new{os.getpid()}"))
+        if staging.path.exists():
+            shutil.rmtree(staging.path)
+        staging.path.mkdir()
+        if cfg is not None:
+            staging.write_config(cfg)
+        if meta is not None:
+            staging.write_meta(meta)
+        os.replace(staging.path, path)  # onto nothing or an empty folder: atomic
+        _fsync_dir(path.parent)
         return cls(path)
+
+    @property
+    def checkpoint_path(self) -> Path:
+        return self.path / "checkpoint.npz"
 
     @property
     def config_path(self) -> Path:
@@ -136,12 +173,10 @@ class RunDir:
 
     def write_episodes(self, rows: Iterable[Mapping[str, Any]]) -> None:
         """The whole episode log (floats as repr, so values round-trip exactly)."""
-        buf = io.StringIO()
-        writer = csv.DictWriter(buf, fieldnames=EPISODE_FIELDS, lineterminator="\n")
-        writer.writeheader()
-        for row in rows:
-            writer.writerow({k: repr(v) if isinstance(v, float) else v for k, v in row.items()})
-        atomic_write_text(self.episodes_path, buf.getvalue())
+        self.write_episodes_bytes(episodes_csv_bytes(rows))
+
+    def write_episodes_bytes(self, data: bytes) -> None:
+        atomic_write_bytes(self.episodes_path, data)
 
     def write_q(self, episode: int, q: NDArray[np.float64], visits: NDArray[np.int64]) -> Path:
         path = self.q_path(episode)
