@@ -1,0 +1,221 @@
+"""Watch a policy live in a pygame window, or record it to a GIF / MP4 without one (``wallfollow view``).
+
+Keys: space pause, n or right arrow single-step (when paused), + / - speed up / slow down, b toggle the
+beams, r restart the episode from its start pose, q or escape quit. pygame and imageio are the
+``wallfollow[viewer]`` extra.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from wallfollow.agent.policy import GreedyPolicy
+from wallfollow.config import Config
+from wallfollow.encoding import CLASS_NAMES
+from wallfollow.env import RENDER_FPS, WallFollowEnv
+from wallfollow.errors import WallfollowError
+from wallfollow.render import RGBArray, palette_rgb, to_palette
+from wallfollow.reward import ACTION_NAMES
+
+SPEEDS = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0)  # multiples of real time
+VIDEO_SUFFIXES = (".gif", ".mp4")
+
+
+def import_pygame() -> Any:
+    """pygame, or a WallfollowError saying how to install it."""
+    os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
+    try:
+        import pygame
+    except ImportError:
+        raise WallfollowError("the viewer needs pygame: pip install 'wallfollow[viewer]'") from None
+    return pygame
+
+
+def import_imageio() -> Any:
+    """imageio's v3 API, or a WallfollowError saying how to install it."""
+    try:
+        import imageio.v3 as iio
+    except ImportError:
+        raise WallfollowError("recording MP4 needs imageio: pip install 'wallfollow[viewer]'") from None
+    return iio
+
+
+class Viewer:
+    """A greedy policy driving a ``WallFollowEnv``; what the window shows and what the keys do.
+
+    Args:
+        cfg: the policy's config.
+        q: Q table (states, 3); the policy is greedy in it, ties broken from the viewer's generator.
+        world: built-in world name or Stage world path.
+        seed: seeds the start poses and the tie-breaks.
+        max_s: time cap of one episode [s]; the next episode starts when one ends.
+    """
+
+    def __init__(self, cfg: Config, q: NDArray[np.float64], world: str, seed: int = 0, max_s: float = 120.0):
+        self.env = WallFollowEnv(cfg, world=world, max_episode_s=max_s, render_mode="rgb_array")
+        self.policy = GreedyPolicy(q)
+        self.rng = np.random.default_rng(seed)
+        self.seed = seed
+        self.paused = False
+        self.speed_index = SPEEDS.index(1.0)
+        self.episode = 0
+        self.total_steps = 0
+        self.last_end = ""
+        self.state = 0
+        self._start = np.zeros(3)
+        self._new_episode(seed)
+
+    @property
+    def speed(self) -> float:
+        return SPEEDS[self.speed_index]
+
+    @property
+    def fps(self) -> float:
+        """Steps per wall-clock second at the current speed."""
+        return RENDER_FPS * self.speed
+
+    def _new_episode(self, seed: int | None = None) -> None:
+        _, info = self.env.reset(seed=seed)
+        self.state = int(info["state"])
+        self._start = self.env.task.pose.copy()
+
+    def restart(self) -> None:
+        """The current episode again, from its start pose."""
+        _, info = self.env.reset(options={"pose": self._start})
+        self.state = int(info["state"])
+
+    def advance(self) -> None:
+        """One step of the policy; a new episode begins after one ends."""
+        a = self.policy.act(self.state, self.rng)
+        _, _, terminated, truncated, info = self.env.step(a)
+        self.state = int(info["state"])
+        self.total_steps += 1
+        if terminated or truncated:
+            self.last_end = str(info["end"])
+            self.episode += 1
+            self._new_episode()
+
+    def handle_key(self, name: str) -> bool:
+        """Act on a key (pygame's key name); False means quit."""
+        if name in ("q", "escape"):
+            return False
+        if name == "space":
+            self.paused = not self.paused
+        elif name in ("n", "right") and self.paused:
+            self.advance()
+        elif name in ("+", "=", "[+]", "keypad +"):
+            self.speed_index = min(len(SPEEDS) - 1, self.speed_index + 1)
+        elif name in ("-", "[-]", "keypad -"):
+            self.speed_index = max(0, self.speed_index - 1)
+        elif name == "b":
+            self.env.show_beams = not self.env.show_beams
+        elif name == "r":
+            self.restart()
+        return True
+
+    def frame(self) -> RGBArray:
+        return self.env.frame()
+
+    def caption(self) -> str:
+        """One status line: time, state, last action and reward, speed."""
+        task = self.env.task
+        classes = " ".join(CLASS_NAMES[c][0] for c in task.encoder.decode(self.state))
+        act = self.env._last_action
+        rew = self.env._last_reward
+        parts = [
+            f"{self.env.world_name}  ep {self.episode}  t {task.sim_s:6.2f} s  {task.distance_m:6.2f} m",
+            f"R1-R4 {classes}",
+            f"{ACTION_NAMES[act] if act is not None else '-':7s} r {rew if rew is not None else 0.0:+.2f}",
+            f"x{self.speed:g}" + ("  PAUSED" if self.paused else ""),
+        ]
+        if self.last_end:
+            parts.append(f"last end: {self.last_end}")
+        return "   ".join(parts)
+
+
+def run_window(viewer: Viewer, max_steps: int | None = None) -> int:
+    """The live window until quit (or ``max_steps`` policy steps); returns the steps taken."""
+    pg = import_pygame()
+    pg.display.init()  # not pg.init(): no audio device needed
+    pg.font.init()
+    try:
+        img = viewer.frame()
+        screen = pg.display.set_mode((img.shape[1], img.shape[0] + 22))
+        pg.display.set_caption("wallfollow view")
+        font = pg.font.Font(None, 20) if pg.font.get_init() else None
+        clock = pg.time.Clock()
+        running = True
+        while running:
+            for event in pg.event.get():
+                if event.type == pg.QUIT:
+                    running = False
+                elif event.type == pg.KEYDOWN:
+                    running = viewer.handle_key(pg.key.name(event.key)) and running
+            if not running:
+                break
+            if not viewer.paused:
+                viewer.advance()
+            if max_steps is not None and viewer.total_steps >= max_steps:
+                break
+            img = viewer.frame()
+            screen.fill((0, 0, 0))
+            screen.blit(pg.surfarray.make_surface(img.swapaxes(0, 1)), (0, 22))
+            if font is not None:
+                screen.blit(font.render(viewer.caption(), True, (230, 230, 230)), (4, 4))
+            pg.display.flip()
+            clock.tick(viewer.fps if not viewer.paused else 30)
+        return viewer.total_steps
+    finally:
+        pg.display.quit()
+        pg.quit()
+
+
+def _write_gif(path: Path, frames: list[RGBArray], frame_ms: int) -> None:
+    """An endlessly looping GIF, exact: frames map onto the renderer's palette (Pillow; fast)."""
+    from PIL import Image
+
+    pal = palette_rgb().reshape(-1).tolist()
+    images = []
+    for f in frames:
+        idx = to_palette(f)
+        if idx is None:  # not a renderer frame: Pillow picks a palette
+            images.append(Image.fromarray(f).quantize(colors=256))
+        else:
+            im = Image.fromarray(idx, mode="P")
+            im.putpalette(pal)
+            images.append(im)
+    images[0].save(path, save_all=True, append_images=images[1:], duration=frame_ms, loop=0, optimize=False)
+
+
+def record(viewer: Viewer, path: Path, steps: int) -> int:
+    """Write ``steps`` policy steps (plus the first frame) as a GIF or MP4, headless; returns frames.
+
+    GIFs are written with Pillow on the renderer's exact palette; MP4 needs imageio with an ffmpeg
+    backend (``imageio-ffmpeg`` or ``av``).
+    """
+    suffix = path.suffix.lower()
+    if suffix not in VIDEO_SUFFIXES:
+        raise WallfollowError(f"--record writes {' or '.join(VIDEO_SUFFIXES)}, got {suffix or 'no suffix'}")
+    iio = import_imageio() if suffix == ".mp4" else None
+    frames = [viewer.frame()]
+    for _ in range(steps):
+        viewer.advance()
+        frames.append(viewer.frame())
+    path.parent.mkdir(parents=True, exist_ok=True)
+    frame_ms = round(1000 / viewer.fps)
+    try:
+        if iio is None:
+            _write_gif(path, frames, frame_ms)
+        else:
+            iio.imwrite(path, np.stack(frames), extension=".mp4", fps=viewer.fps)
+    except (ImportError, OSError, ValueError, RuntimeError) as exc:
+        hint = " (MP4 needs imageio-ffmpeg or av: pip install imageio-ffmpeg, or record a .gif)"
+        raise WallfollowError(
+            f"cannot write video: {exc}{hint if suffix == '.mp4' else ''}", str(path)
+        ) from None
+    return len(frames)
