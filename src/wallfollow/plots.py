@@ -1,0 +1,258 @@
+"""The paper's figures as PNGs, drawn from run directories and arrays (matplotlib, Agg backend).
+
+* :func:`plot_trajectories` - greedy trajectories over the map, start and end marked, stalls marked
+  (Figs. 2, 4, 5, 6).
+* :func:`plot_value_function` - max_a Q(s, a) of all 81 states as a 9 x 9 grid per snapshot, rows
+  (R1, R2) and columns (R3, R4), the greedy action written in each cell, unvisited states hatched (Fig. 3).
+* :func:`plot_learning_curves` - per-episode length and return against episode, stages marked, mean and
+  95% band across seeds.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from wallfollow.rundir import atomic_write_bytes
+
+CLASS_LETTERS = ("L", "G", "H")  # LOW, GOOD, HIGH
+ACTION_LETTERS = ("F", "<", ">")  # forward, turn left, turn right
+MOVING_AVERAGE_EPISODES = 10
+
+
+def _figure(w_in: float, h_in: float) -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    return Figure(figsize=(w_in, h_in), dpi=100)
+
+
+def _save(fig: Any, out: Path) -> Path:
+    import io
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    atomic_write_bytes(out, buf.getvalue())
+    return out
+
+
+def plot_trajectories(
+    occupied: NDArray[np.bool_],
+    bounds_m: tuple[float, float, float, float],
+    trajectories: Sequence[tuple[NDArray[np.float64], str]],
+    out: Path,
+    title: str,
+) -> Path:
+    """Each trajectory (poses (n, 3), end) as a line over the map: start o, end s, stall X."""
+    xmin, ymin, xmax, ymax = bounds_m
+    sx, sy = xmax - xmin, ymax - ymin
+    scale = min(12.0 / sx, 8.0 / sy)
+    fig = _figure(max(5.0, sx * scale + 1.5), max(4.0, sy * scale + 1.2))
+    ax = fig.add_subplot()
+    k = max(1, math.ceil(occupied.shape[1] / 1000))  # pool big maps to about screen resolution
+    if k > 1:
+        ny, nx = occupied.shape[0] // k * k, occupied.shape[1] // k * k
+        occupied = np.asarray(occupied[:ny, :nx].reshape(ny // k, k, nx // k, k).any(axis=(1, 3)))
+    ax.imshow(occupied, origin="lower", extent=(xmin, xmax, ymin, ymax), cmap="gray_r", vmin=0, vmax=1.6,
+              interpolation="nearest")  # fmt: skip
+    import matplotlib
+
+    colours = matplotlib.colormaps["tab10"]
+    stalls = 0
+    for i, (poses, end) in enumerate(trajectories):
+        c = colours(i % 10)
+        ax.plot(poses[:, 0], poses[:, 1], color=c, lw=1.0, alpha=0.85)
+        ax.plot(poses[0, 0], poses[0, 1], "o", color=c, ms=6, mec="black", mew=0.6)
+        if end == "stall":
+            stalls += 1
+            ax.plot(poses[-1, 0], poses[-1, 1], "X", color="red", ms=11, mec="black", mew=0.8)
+        else:
+            ax.plot(poses[-1, 0], poses[-1, 1], "s", color=c, ms=6, mec="black", mew=0.6)
+    from matplotlib.lines import Line2D
+
+    legend = [
+        Line2D([], [], marker="o", ls="", color="grey", mec="black", label="start"),
+        Line2D([], [], marker="s", ls="", color="grey", mec="black", label="end (time cap / lost wall)"),
+        Line2D([], [], marker="X", ls="", color="red", mec="black", ms=10, label=f"stall ({stalls})"),
+    ]
+    ax.legend(handles=legend, loc="upper right", fontsize=8, framealpha=0.9)
+    ax.set_xlim(xmin, xmax)
+    ax.set_ylim(ymin, ymax)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    return _save(fig, out)
+
+
+def state_grid(values: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Per-state values (81,) as a 9 x 9 grid: row = R1 + 3 R2, column = R3 + 3 R4 (state = R1 + 3 R2 +
+    9 R3 + 27 R4, so the row is ``s % 9`` and the column ``s // 9``)."""
+    out: NDArray[np.float64] = np.asarray(values, dtype=np.float64).reshape(9, 9).T
+    return out
+
+
+def plot_value_function(
+    snapshots: Sequence[tuple[int, NDArray[np.float64], NDArray[np.int64] | None]], out: Path, title: str
+) -> Path:
+    """max_a Q(s, a) per snapshot (episode, Q (81, 3), visits or None), side by side on one colour scale."""
+    n = len(snapshots)
+    fig = _figure(3.4 * n + 1.2, 4.2)
+    fig.set_layout_engine("constrained")
+    vmax = max([float(np.max(np.abs(q))) for _, q, _ in snapshots] + [1e-9])
+    labels = [f"{CLASS_LETTERS[i % 3]}{CLASS_LETTERS[i // 3]}" for i in range(9)]  # R1 R2 / R3 R4
+    image = None
+    axes = fig.subplots(1, n, squeeze=False)[0]
+    for ax, (episode, q, visits) in zip(axes, snapshots, strict=True):
+        v = state_grid(q.max(axis=1))
+        unvisited = state_grid(
+            (visits.sum(axis=1) == 0) if visits is not None else ~np.any(q != 0.0, axis=1)
+        ).astype(bool)
+        greedy = state_grid(np.argmax(q, axis=1).astype(np.float64)).astype(int)
+        image = ax.imshow(v, cmap="RdBu", vmin=-vmax, vmax=vmax, origin="upper")
+        for r in range(9):
+            for c in range(9):
+                if unvisited[r, c]:
+                    ax.add_patch(_hatch(c, r))
+                else:
+                    colour = "white" if abs(v[r, c]) > 0.6 * vmax else "black"
+                    ax.text(c, r, ACTION_LETTERS[greedy[r, c]], ha="center", va="center", fontsize=7,
+                            color=colour)  # fmt: skip
+        ax.set_xticks(range(9), labels, fontsize=7)
+        ax.set_yticks(range(9), labels, fontsize=7)
+        ax.set_xlabel("R3 R4 (R4 = wall side)", fontsize=8)
+        ax.set_ylabel("R1 R2 (front right, ahead)", fontsize=8)
+        ax.set_title(f"episode {episode}: {int((~unvisited).sum())}/81 visited", fontsize=9)
+    if image is not None:
+        cb = fig.colorbar(image, ax=list(axes), shrink=0.9)
+        cb.set_label("max_a Q(s, a)")
+    fig.suptitle(
+        f"{title}\nL/G/H = LOW/GOOD/HIGH per region; cell letter = greedy action (F forward, < left, "
+        "> right); hatched = never visited",
+        fontsize=9,
+    )
+    return _save(fig, out)
+
+
+def _hatch(c: int, r: int) -> Any:
+    from matplotlib.patches import Rectangle
+
+    return Rectangle((c - 0.5, r - 0.5), 1, 1, facecolor="lightgrey", hatch="xx", edgecolor="grey", lw=0)
+
+
+def read_episodes(path: Path) -> dict[str, NDArray[Any]]:
+    """Columns of ``episodes.csv``: episode, stage, sim_s, return."""
+    with open(path, newline="", encoding="utf-8") as f:
+        rows = list(csv.DictReader(f))
+    return {
+        "episode": np.array([int(r["episode"]) for r in rows], dtype=np.int64),
+        "stage": np.array([r["stage"] for r in rows]),
+        "sim_s": np.array([float(r["sim_s"]) for r in rows]),
+        "return": np.array([float(r["return"]) for r in rows]),
+    }
+
+
+def _moving_average(x: NDArray[np.float64], n: int) -> NDArray[np.float64]:
+    if x.size == 0:
+        return x
+    c = np.concatenate([[0.0], np.cumsum(x)])
+    k = np.minimum(np.arange(1, x.size + 1), n)
+    out: NDArray[np.float64] = (c[1:] - c[np.arange(1, x.size + 1) - k]) / k
+    return out
+
+
+def mean_ci(samples: NDArray[np.float64], axis: int = 0) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Mean and half-width of the 95% t interval over ``axis`` (half-width 0 for one sample)."""
+    from scipy import stats
+
+    n = samples.shape[axis]
+    mean = samples.mean(axis=axis)
+    if n < 2:
+        return mean, np.zeros_like(mean)
+    half = stats.t.ppf(0.975, n - 1) * samples.std(axis=axis, ddof=1) / math.sqrt(n)
+    return mean, np.asarray(half, dtype=np.float64)
+
+
+def plot_learning_curves(episode_files: Sequence[Path], out: Path, title: str) -> Path:
+    """Episode length [s] and return against episode: mean over runs (10-episode moving average) with
+    the 95% band across runs; vertical lines where a stage begins."""
+    runs = [read_episodes(p) for p in episode_files]
+    n = min(r["episode"].size for r in runs)
+    episode = runs[0]["episode"][:n]
+    stage = runs[0]["stage"][:n]
+    fig = _figure(9.0, 6.0)
+    axes = fig.subplots(2, 1, sharex=True)
+    for ax, key, label in ((axes[0], "sim_s", "episode length [s]"), (axes[1], "return", "return")):
+        data = np.stack([_moving_average(r[key][:n], MOVING_AVERAGE_EPISODES) for r in runs])
+        mean, half = mean_ci(data)
+        ax.plot(episode, mean, color="tab:blue", lw=1.2, label=f"mean of {len(runs)} run(s)")
+        if len(runs) > 1:
+            ax.fill_between(episode, mean - half, mean + half, color="tab:blue", alpha=0.25,
+                            label="95% band across runs")  # fmt: skip
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+        for i in range(1, n):
+            if stage[i] != stage[i - 1]:
+                ax.axvline(episode[i] - 0.5, color="black", ls="--", lw=1)
+        ax.legend(loc="upper left", fontsize=8)
+    if n:
+        starts = [0] + [i for i in range(1, n) if stage[i] != stage[i - 1]]
+        for i in starts:
+            axes[0].annotate(f"stage: {stage[i]}", (episode[i], 1.0), xycoords=("data", "axes fraction"),
+                             xytext=(3, -12), textcoords="offset points", fontsize=8)  # fmt: skip
+    axes[1].set_xlabel("episode")
+    fig.suptitle(f"{title} ({MOVING_AVERAGE_EPISODES}-episode moving average)", fontsize=10)
+    fig.tight_layout()
+    return _save(fig, out)
+
+
+def plot_run(run_path: Path, out_dir: Path | None = None) -> list[Path]:
+    """Every figure one run directory supports: learning curve, value function at its snapshots, and
+    the trajectories of every ``eval/*.npz`` it holds. Returns the files written."""
+    from wallfollow.evaluate import load_trajectories
+    from wallfollow.rundir import RunDir, load_q
+    from wallfollow.sim.maps import load_map
+
+    run = RunDir(run_path)
+    out_dir = out_dir if out_dir is not None else run.path / "figures"
+    written = []
+    if run.episodes_path.is_file():
+        written.append(
+            plot_learning_curves([run.episodes_path], out_dir / "learning_curve.png", run.path.name)
+        )
+    snaps = run.snapshots()
+    if snaps:
+        chosen = pick_snapshots([e for e, _ in snaps])
+        loaded = [(e, *load_q(p)) for e, p in snaps if e in chosen]
+        written.append(plot_value_function(loaded, out_dir / "value_function.png", run.path.name))
+    for npz in sorted((run.path / "eval").glob("*.npz")):
+        snapshot, _, world = npz.stem.partition("-")
+        grid = load_map(world).grid
+        title = f"{run.path.name}: greedy after {snapshot} episodes in {world}"
+        written.append(
+            plot_trajectories(grid.occupied, grid.bounds_m, load_trajectories(npz),
+                              out_dir / f"trajectories-{npz.stem}.png", title)
+        )  # fmt: skip
+    return written
+
+
+def pick_snapshots(episodes: Sequence[int], n: int = 4) -> list[int]:
+    """Up to ``n`` snapshot episodes spread over the run, always the last (and 600 when present)."""
+    eps = sorted(episodes)
+    if len(eps) <= n:
+        return eps
+    idx = np.unique(np.round(np.linspace(0, len(eps) - 1, n)).astype(int))
+    chosen = {eps[i] for i in idx}
+    if 600 in eps and 600 not in chosen:
+        chosen.discard(eps[idx[-2]])
+        chosen.add(600)
+    return sorted(chosen)

@@ -1,0 +1,574 @@
+"""``wallfollow reproduce``: the paper's protocol end to end for many seeds and both configs, one report.
+
+A trial is (config, seed): train the curriculum into ``OUT/CONFIG/seed-N/`` (Q snapshots every
+``snapshot_every`` episodes), then run the greedy policy of two snapshots from K seeded start poses:
+
+* after stage 1 (600 episodes for the paper): small_room (Fig. 2) and office (Fig. 4);
+* after stage 2 (648): office (Fig. 5), hospital (Fig. 6), and small_room for the clean-follower test.
+
+Each evaluation writes ``eval/EPISODE-WORLD.json`` (metrics) and ``.npz`` (trajectories) in the run.
+Trials run in a process pool; each is a pure function of its inputs, so the results do not depend on
+``--jobs``. The report (``OUT/report.md``) and figures (``OUT/figures/``) are built from those files.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import math
+import os
+import platform
+import sys
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from wallfollow.config import Config, apply_overrides, load_config, to_toml
+from wallfollow.errors import WallfollowError
+
+CONFIGS = ("paper", "robust")
+DEFAULT_CAPS_S = {"small_room": 120.0, "office": 300.0, "hospital": 300.0}
+
+# The two top rooms of office, in world coordinates [m] (map coordinates of tools/draw_worlds.py's
+# _office minus half the 20 x 14 m size): room A clear x 0.2..6.5, room B clear x 13.5..19.8, both
+# y 10.32..13.8 in map coordinates, either side of the narrow top hallway.
+OFFICE_TOP_ROOMS = ((-9.8, 3.32, -3.5, 6.8), (3.5, 3.32, 9.8, 6.8))  # (x0, y0, x1, y1)
+# The narrow top hallway of office: clear x 6.62..13.38, y 12.2..13.8 in map coordinates.
+OFFICE_HALLWAY = (-3.38, 5.2, 3.38, 6.8)
+METRIC_NAMES = (
+    "time_in_band", "stalls_per_100m", "mean_survival_s", "coverage", "mean_speed_mps", "distance_m",
+    "oscillation_per_m", "states_visited", "zero_q_share",
+)  # fmt: skip
+EXTRA_NAMES = (
+    "top_room_entry_share", "hallway_oscillation_per_m", "hallway_speed_mps", "elsewhere_oscillation_per_m",
+    "elsewhere_speed_mps", "door_passage_share", "door_passages",
+)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class EvalSpec:
+    """How each snapshot is evaluated."""
+
+    starts: int = 10
+    caps_s: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_CAPS_S))
+    seed: int = 0  # evaluation seed: the same start poses for every training seed
+
+
+@dataclass(frozen=True)
+class Trial:
+    config: str
+    seed: int
+    overrides: tuple[str, ...]
+    run_path: Path
+    evals: EvalSpec
+
+
+def resolve_config(name: str, overrides: Sequence[str], seed: int) -> Config:
+    return apply_overrides(load_config(name), [*overrides, f"seed={seed}"])
+
+
+def eval_plan(cfg: Config) -> list[tuple[int, str]]:
+    """(snapshot episode, world) of every evaluation of a trial."""
+    first = cfg.stages[0].episodes
+    total = sum(s.episodes for s in cfg.stages)
+    plan = [(first, "small_room"), (first, "office")]
+    if total != first:
+        plan += [(total, "small_room"), (total, "office"), (total, "hospital")]
+    else:
+        plan += [(total, "hospital")]
+    return plan
+
+
+def check_plan(cfg: Config) -> None:
+    first = cfg.stages[0].episodes
+    if first == 0 or first % cfg.snapshot_every != 0:
+        raise WallfollowError(
+            f"stage 1 ends at episode {first}, which is not a Q snapshot (snapshot_every = "
+            f"{cfg.snapshot_every}); choose episodes and snapshot_every so that it is"
+        )
+
+
+# ---------------------------------------------------------------------------------------------------------
+# claim-specific measures
+
+
+def _in_rect(xy: NDArray[np.float64], rect: tuple[float, float, float, float]) -> NDArray[np.bool_]:
+    x0, y0, x1, y1 = rect
+    inside: NDArray[np.bool_] = (xy[:, 0] >= x0) & (xy[:, 0] <= x1) & (xy[:, 1] >= y0) & (xy[:, 1] <= y1)
+    return inside
+
+
+def _load_draw_worlds() -> ModuleType | None:
+    path = Path(__file__).resolve().parents[2] / "tools" / "draw_worlds.py"
+    if not path.is_file():
+        return None
+    spec = importlib.util.spec_from_file_location("wallfollow_draw_worlds", path)
+    if spec is None or spec.loader is None:
+        return None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up while the class is built
+    spec.loader.exec_module(module)
+    return module
+
+
+def hospital_doors() -> list[tuple[float, float, float, bool]] | None:
+    """(x, y, width, along_x) in world coordinates of hospital's doors, from tools/draw_worlds.py."""
+    tool = _load_draw_worlds()
+    if tool is None:
+        return None
+    world = tool.WORLDS["hospital"]
+    return [
+        (d.x_m - world.width_m / 2, d.y_m - world.height_m / 2, d.width_m, d.along_x) for d in world.doors
+    ]
+
+
+def door_crossings(xy: NDArray[np.float64], doors: Sequence[tuple[float, float, float, bool]]) -> int:
+    """Times the path ``xy`` (n, 2) crosses a door's gap (the wall's centre line within the opening)."""
+    n = 0
+    for x, y, width, along_x in doors:
+        a, b = (xy[:, 1] - y, xy[:, 0]) if along_x else (xy[:, 0] - x, xy[:, 1])
+        centre = x if along_x else y
+        cross = np.nonzero(np.sign(a[:-1]) * np.sign(a[1:]) < 0)[0]
+        if cross.size:
+            t = a[cross] / (a[cross] - a[cross + 1])
+            at = b[cross] + t * (b[cross + 1] - b[cross])
+            n += int(np.count_nonzero(np.abs(at - centre) <= width / 2))
+    return n
+
+
+def _region_motion(
+    rollouts: list[Any], rect: tuple[float, float, float, float], inside: bool
+) -> tuple[float, float]:
+    """(turn switches per metre, speed [m/s]) over the steps that start inside (or outside) ``rect``."""
+    from wallfollow.evaluate import turn_switches
+
+    switches, dist, steps, state_s = 0, 0.0, 0, 0.25
+    for r in rollouts:
+        xy = r.poses[:, :2]
+        mask = _in_rect(xy[:-1], rect) == inside
+        seg = np.hypot(*(xy[1:] - xy[:-1]).T)
+        switches += turn_switches(r.actions[mask])
+        dist += float(seg[mask].sum())
+        steps += int(mask.sum())
+        state_s = r.state_s
+    return (switches / dist if dist > 0 else math.nan, dist / (steps * state_s) if steps else math.nan)
+
+
+def extra_metrics(
+    world: str, rollouts: list[Any], doors: Sequence[tuple[float, float, float, bool]] | None
+) -> dict[str, float]:
+    out: dict[str, float] = {}
+    if world == "office":
+        # only rollouts that start outside both top rooms can enter one
+        outside = [
+            r for r in rollouts if not any(_in_rect(r.poses[:1, :2], room).any() for room in OFFICE_TOP_ROOMS)
+        ]
+        entered = [any(_in_rect(r.poses[:, :2], room).any() for room in OFFICE_TOP_ROOMS) for r in outside]
+        out["top_room_entry_share"] = float(np.mean(entered)) if entered else math.nan
+        out["hallway_oscillation_per_m"], out["hallway_speed_mps"] = _region_motion(
+            rollouts, OFFICE_HALLWAY, True
+        )
+        out["elsewhere_oscillation_per_m"], out["elsewhere_speed_mps"] = _region_motion(
+            rollouts, OFFICE_HALLWAY, False
+        )
+    if world == "hospital" and doors is not None:
+        passages = [door_crossings(r.poses[:, :2], doors) for r in rollouts]
+        out["door_passage_share"] = float(np.mean([p > 0 for p in passages]))
+        out["door_passages"] = float(np.mean(passages))
+    return out
+
+
+# ---------------------------------------------------------------------------------------------------------
+# one trial
+
+
+def run_trial(trial: Trial, queue: Any = None) -> dict[str, Any]:
+    """Train, evaluate, write ``eval/*``; returns {"config", "seed", "evals": {"EP-WORLD": metrics}}."""
+    from wallfollow.agent.policy import GreedyPolicy
+    from wallfollow.evaluate import (
+        clean_follower,
+        evaluate_policy,
+        rollout_metrics,
+        save_rollouts,
+        wall_line_points,
+    )
+    from wallfollow.rundir import RunDir, atomic_write_text, load_q
+    from wallfollow.sim.maps import load_map
+    from wallfollow.train import EpisodeLog, train
+
+    cfg = resolve_config(trial.config, trial.overrides, trial.seed)
+    meta = {"config": cfg.name, "seed": cfg.seed, "python": platform.python_version(), "by": "reproduce"}
+    run = RunDir.create(trial.run_path, force=True, cfg=cfg, meta=meta)
+    pending = [0]
+
+    def progress(_log: EpisodeLog, _states: int) -> None:
+        pending[0] += 1
+        if queue is not None and pending[0] >= 10:
+            queue.put(pending[0])
+            pending[0] = 0
+
+    result = train(cfg, run, progress)
+    if queue is not None and pending[0]:
+        queue.put(pending[0])
+    doors = hospital_doors()
+    evals: dict[str, Any] = {}
+    for episode, world in eval_plan(cfg):
+        q, _ = load_q(run.q_path(episode))
+        rollouts = evaluate_policy(
+            cfg, GreedyPolicy(q), world, trial.evals.starts, trial.evals.caps_s[world], trial.evals.seed
+        )
+        grid = load_map(world).grid
+        line = wall_line_points(grid.occupied, grid.resolution_m, grid.origin_m, cfg.encoder.distance_m)
+        metrics: dict[str, Any] = dict(rollout_metrics(rollouts, q, line))
+        metrics.update(extra_metrics(world, rollouts, doors))
+        metrics["clean_follower"] = clean_follower(rollouts)
+        key = f"{episode}-{world}"
+        record = {"q": str(run.q_path(episode).name), "episode": episode, "world": world,
+                  "starts": trial.evals.starts, "max_s": trial.evals.caps_s[world],
+                  "eval_seed": trial.evals.seed, "metrics": _json_safe(metrics),
+                  "ends": [r.end for r in rollouts]}  # fmt: skip
+        atomic_write_text(run.path / "eval" / f"{key}.json", json.dumps(record, indent=2) + "\n")
+        save_rollouts(run.path / "eval" / f"{key}.npz", rollouts)
+        evals[key] = metrics
+        if queue is not None:
+            queue.put(1)
+    return {"config": trial.config, "seed": trial.seed, "evals": evals, "train_wall_s": result.wall_s,
+            "states": result.states}  # fmt: skip
+
+
+def _json_safe(metrics: dict[str, Any]) -> dict[str, Any]:
+    """NaN and infinities as null, so the file is strict JSON."""
+    return {k: None if isinstance(v, float) and not math.isfinite(v) else v for k, v in metrics.items()}
+
+
+# ---------------------------------------------------------------------------------------------------------
+# the job
+
+
+def reproduce(
+    out: Path,
+    seeds: int = 10,
+    jobs: int | None = None,
+    overrides: Sequence[str] = (),
+    evals: EvalSpec | None = None,
+    configs: Sequence[str] = CONFIGS,
+    show_progress: bool = True,
+) -> Path:
+    """Every trial, then the report; returns the report's path."""
+    from tqdm import tqdm
+
+    evals = evals if evals is not None else EvalSpec()
+    jobs = jobs if jobs is not None else (os.cpu_count() or 1)
+    cfgs = {name: resolve_config(name, overrides, 0) for name in configs}
+    for cfg in cfgs.values():
+        check_plan(cfg)
+    trials = [Trial(name, seed, tuple(overrides), out / name / f"seed-{seed}", evals)
+              for name in configs for seed in range(seeds)]  # fmt: skip
+    per_trial = {n: sum(s.episodes for s in c.stages) + len(eval_plan(c)) for n, c in cfgs.items()}
+    total = sum(per_trial[t.config] for t in trials) + 1
+    results: list[dict[str, Any]] = []
+    with tqdm(total=total, unit="step", desc="reproduce", disable=not show_progress, file=sys.stderr,
+              mininterval=0.5) as bar:  # fmt: skip
+        if jobs == 1:
+            for t in trials:
+                results.append(run_trial(t, _BarQueue(bar.update)))
+        else:
+            import multiprocessing
+
+            with multiprocessing.Manager() as manager:
+                queue = manager.Queue()
+                with ProcessPoolExecutor(max_workers=jobs) as pool:
+                    futures = [pool.submit(run_trial, t, queue) for t in trials]
+                    remaining = set(futures)
+                    while remaining:
+                        _drain(queue, bar.update)
+                        done = {f for f in remaining if f.done()}
+                        for f in done:
+                            results.append(f.result())
+                        remaining -= done
+                        if remaining:
+                            _wait_some(remaining)
+                    _drain(queue, bar.update)
+        results.sort(key=lambda r: (configs.index(r["config"]), r["seed"]))
+        bar.set_description("report")
+        path = write_report(out, results, cfgs, evals, list(overrides))
+        bar.update(1)
+    return path
+
+
+class _BarQueue:
+    def __init__(self, update: Callable[[int], Any]) -> None:
+        self.update = update
+
+    def put(self, n: int) -> None:
+        self.update(n)
+
+
+def _drain(queue: Any, update: Callable[[int], Any]) -> None:
+    import queue as queue_mod
+
+    while True:
+        try:
+            update(queue.get_nowait())
+        except queue_mod.Empty:
+            return
+
+
+def _wait_some(futures: set[Any]) -> None:
+    from concurrent.futures import FIRST_COMPLETED, wait
+
+    wait(futures, timeout=0.5, return_when=FIRST_COMPLETED)
+
+
+_ = as_completed  # the pool is polled instead, so the bar moves while trials run
+
+
+# ---------------------------------------------------------------------------------------------------------
+# the report
+
+
+def ci(values: Sequence[float]) -> tuple[float, float, int]:
+    """(mean, 95% t half-width, n) over the finite values."""
+    from wallfollow.plots import mean_ci
+
+    x = np.array([v for v in values if v is not None and math.isfinite(v)], dtype=np.float64)
+    if x.size == 0:
+        return math.nan, math.nan, 0
+    mean, half = mean_ci(x)
+    return float(mean), float(half), int(x.size)
+
+
+def _fmt(mean: float, half: float, n: int, digits: int) -> str:
+    if n == 0 or not math.isfinite(mean):
+        return "-"
+    return f"{mean:.{digits}f} ± {half:.{digits}f}"
+
+
+DIGITS = {"time_in_band": 3, "stalls_per_100m": 2, "mean_survival_s": 1, "coverage": 3, "mean_speed_mps": 3,
+          "distance_m": 1, "oscillation_per_m": 2, "states_visited": 1, "zero_q_share": 3,
+          "top_room_entry_share": 2, "hallway_oscillation_per_m": 2, "hallway_speed_mps": 3,
+          "elsewhere_oscillation_per_m": 2, "elsewhere_speed_mps": 3, "door_passage_share": 2,
+          "door_passages": 2, "clean_follower": 2}  # fmt: skip
+
+
+def _values(results: list[dict[str, Any]], config: str, key: str, metric: str) -> list[float]:
+    out = []
+    for r in results:
+        if r["config"] == config and key in r["evals"] and metric in r["evals"][key]:
+            out.append(float(r["evals"][key][metric]))
+    return out
+
+
+def representative_seed(results: list[dict[str, Any]], config: str, key: str) -> int:
+    """The seed whose time_in_band at ``key`` is the median (the lower median for an even count)."""
+    pairs = sorted((r["evals"][key]["time_in_band"], r["seed"]) for r in results if r["config"] == config)
+    return int(pairs[(len(pairs) - 1) // 2][1])
+
+
+def write_report(
+    out: Path, results: list[dict[str, Any]], cfgs: dict[str, Config], evals: EvalSpec, overrides: list[str]
+) -> Path:
+    from wallfollow.evaluate import load_trajectories
+    from wallfollow.plots import pick_snapshots, plot_learning_curves, plot_trajectories, plot_value_function
+    from wallfollow.rundir import RunDir, atomic_write_text, load_q
+    from wallfollow.sim.maps import load_map
+
+    figures = out / "figures"
+    lines = ['# Reproduction of Hoare, "Learning a Wall Following Behavior using Sarsa(λ)"', ""]
+    seeds = sorted({r["seed"] for r in results})
+    lines += [
+        f"Generated by `wallfollow reproduce`: {len(seeds)} training seeds ({seeds[0]}..{seeds[-1]}) per "
+        f"config, configs {', '.join(cfgs)}; greedy evaluation from {evals.starts} seeded start poses "
+        f"(evaluation seed {evals.seed}, the same starts for every training seed), time caps "
+        + ", ".join(f"{w} {s:g} s" for w, s in evals.caps_s.items())
+        + ". Every number is mean ± 95% CI over seeds (t interval, n - 1 degrees of freedom)."
+        + (f" Overrides applied to every config: `{' '.join(overrides)}`." if overrides else ""),
+        "",
+    ]
+    claims_data: dict[str, dict[str, Any]] = {}
+    for name, cfg in cfgs.items():
+        plan = eval_plan(cfg)
+        s1, s2 = plan[0][0], plan[-1][0]
+        keys = [f"{e}-{w}" for e, w in plan]
+        lines += [f"## Config `{name}`", ""]
+        clean1 = _values(results, name, f"{s1}-small_room", "clean_follower")
+        clean2 = _values(results, name, f"{s2}-small_room", "clean_follower")
+        lines += [
+            f"Clean wall follower (`evaluate.clean_follower` in small_room: no stall in >= 8 runs and "
+            f"reward region GOOD >= 70%): **{int(sum(clean1))}/{len(clean1)} seeds after {s1} episodes, "
+            f"{int(sum(clean2))}/{len(clean2)} after {s2}**.",
+            "",
+            "| metric | " + " | ".join(f"{k.replace('-', ' ep, ')}" for k in keys) + " |",
+            "|---|" + "---|" * len(keys),
+        ]
+        for metric in (*METRIC_NAMES, *EXTRA_NAMES):
+            cells = [_fmt(*ci(_values(results, name, k, metric)), DIGITS[metric]) for k in keys]
+            if all(c == "-" for c in cells):
+                continue
+            lines.append(f"| {metric} | " + " | ".join(cells) + " |")
+        lines.append("")
+        claims_data[name] = {"s1": s1, "s2": s2, "clean1": clean1, "clean2": clean2,
+                             "get": lambda k, m, n=name: ci(_values(results, n, k, m))}  # fmt: skip
+        # figures for a representative seed
+        seed = representative_seed(results, name, f"{s2}-office")
+        run = RunDir(out / name / f"seed-{seed}")
+        figs = []
+        captions = {
+            f"{s1}-small_room": f"Fig. 2: small_room after {s1} episodes",
+            f"{s1}-office": f"Fig. 4: office after {s1} episodes",
+            f"{s2}-office": f"Fig. 5: office after {s2} episodes",
+            f"{s2}-hospital": f"Fig. 6: hospital after {s2} episodes",
+        }
+        for key, caption in captions.items():
+            world = key.split("-", 1)[1]
+            grid = load_map(world).grid
+            m = next(r for r in results if r["config"] == name and r["seed"] == seed)["evals"][key]
+            title = (
+                f"{name}, seed {seed}: {caption}\n{m['rollouts']} greedy runs, time in band "
+                f"{m['time_in_band']:.2f}, {m['stalls']} stalls, coverage {m['coverage']:.2f}"
+            )
+            trajectories = load_trajectories(run.path / "eval" / f"{key}.npz")
+            p = plot_trajectories(
+                grid.occupied, grid.bounds_m, trajectories, figures / f"{name}-{key}.png", title
+            )
+            figs.append((caption, p))
+        snaps = run.snapshots()
+        chosen = pick_snapshots([e for e, _ in snaps])
+        vf = plot_value_function([(e, *load_q(p)) for e, p in snaps if e in chosen],
+                                 figures / f"{name}-value-function.png",
+                                 f"Fig. 3: {name}, seed {seed}, value function max_a Q(s, a)")  # fmt: skip
+        figs.insert(1, ("Fig. 3: value function and greedy action per state", vf))
+        lc = plot_learning_curves([out / name / f"seed-{s}" / "episodes.csv" for s in seeds],
+                                  figures / f"{name}-learning-curves.png",
+                                  f"{name}: {len(seeds)} seeds, mean and 95% band")  # fmt: skip
+        figs.append(("Learning curves, all seeds", lc))
+        lines += [
+            f"Figures for seed {seed}, the seed whose time_in_band in office after {s2} episodes is the "
+            "median (a representative seed, not the best):",
+            "",
+        ]
+        for caption, p in figs:
+            lines += [f"**{caption}**", "", f"![{caption}]({p.relative_to(out).as_posix()})", ""]
+    lines += _claims(claims_data)
+    lines += _settings(cfgs)
+    lines += ["## Runs", "", "| config | seed | training wall time [s] | states |", "|---|---|---|---|"]
+    lines += [f"| {r['config']} | {r['seed']} | {r['train_wall_s']:.1f} | {r['states']:,} |" for r in results]
+    lines.append("")
+    path = out / "report.md"
+    atomic_write_text(path, "\n".join(lines))
+    atomic_write_text(out / "results.json", json.dumps(results, indent=1) + "\n")
+    return path
+
+
+def _verdict(ok: bool | None) -> str:
+    return "not measured" if ok is None else ("**reproduced**" if ok else "**not reproduced**")
+
+
+def _claims(data: dict[str, dict[str, Any]]) -> list[str]:
+    """One paragraph per paper claim, each verdict computed from the numbers."""
+    lines = ["## The paper's claims against the numbers", ""]
+    for name, d in data.items():
+        s1, s2, get = d["s1"], d["s2"], d["get"]
+        lines += [f"### `{name}`", ""]
+        # Fig. 2
+        share = float(np.mean(d["clean1"])) if d["clean1"] else math.nan
+        tib = get(f"{s1}-small_room", "time_in_band")
+        ok = share >= 0.5
+        lines.append(
+            f"1. *After {s1} episodes it follows the wall in the small room (Fig. 2).* {_verdict(ok)}: "
+            f"{share:.0%} of seeds are clean followers there; time in band {tib[0]:.2f} ± {tib[1]:.2f}. "
+            "(Reproduced when at least half of the seeds are clean.)"
+        )
+        # Fig. 4
+        top = get(f"{s1}-office", "top_room_entry_share")
+        cov1, cov2 = get(f"{s1}-office", "coverage"), get(f"{s2}-office", "coverage")
+        ok4 = None if top[2] == 0 else top[0] < 0.5
+        lines.append(
+            f"2. *After {s1} episodes it fails to follow the wall through the office and does not enter the "
+            f"two top rooms (Fig. 4).* {_verdict(ok4)}: {top[0]:.0%} ± {top[1]:.0%} of the rollouts that "
+            "start outside them enter a top room (room A or B, either side of the top hallway); wall-line "
+            "coverage "
+            f"{cov1[0]:.2f} ± {cov1[1]:.2f} (after {s2}: {cov2[0]:.2f} ± {cov2[1]:.2f}). (Reproduced when "
+            "fewer than half of the rollouts enter.)"
+        )
+        # Fig. 5 collisions
+        st = get(f"{s2}-office", "stalls_per_100m")
+        ok5 = st[0] < 0.1 and st[0] + st[1] < 0.5
+        lines.append(
+            f"3. *After {s2} episodes it follows the wall in the office without collisions (Fig. 5).* "
+            f"{_verdict(ok5)}: {st[0]:.2f} ± {st[1]:.2f} stalls per 100 m. (Reproduced when the mean is "
+            "below 0.1 and the CI's upper end below 0.5 per 100 m.)"
+        )
+        # Fig. 5 rooms
+        top2 = get(f"{s2}-office", "top_room_entry_share")
+        ok5b = None if top2[2] == 0 else top2[0] >= 0.5
+        lines.append(
+            f"4. *After {s2} episodes it enters the rooms it goes by (Fig. 5).* {_verdict(ok5b)}: "
+            f"{top2[0]:.0%} ± {top2[1]:.0%} of the rollouts that start outside the top rooms enter one, "
+            f"coverage {cov2[0]:.2f}. "
+            "(Reproduced when at least half enter a top room.)"
+        )
+        # Fig. 5 oscillation
+        ho, eo = (
+            get(f"{s2}-office", "hallway_oscillation_per_m"),
+            get(f"{s2}-office", "elsewhere_oscillation_per_m"),
+        )
+        hs, es = get(f"{s2}-office", "hallway_speed_mps"), get(f"{s2}-office", "elsewhere_speed_mps")
+        ok6 = None if ho[2] == 0 or eo[2] == 0 else (ho[0] > eo[0] and hs[0] < es[0])
+        lines.append(
+            f"5. *In the narrow top hallway it oscillates and moves slowly (Fig. 5).* {_verdict(ok6)}: "
+            f"turn switches {ho[0]:.2f} ± {ho[1]:.2f} per m in the hallway vs {eo[0]:.2f} ± {eo[1]:.2f} "
+            f"elsewhere; speed {hs[0]:.3f} vs {es[0]:.3f} m/s (n = {ho[2]} seeds reached the hallway). "
+            "(Reproduced when both the switch rate is higher and the speed lower in the hallway.)"
+        )
+        # Fig. 6
+        tib6, st6 = get(f"{s2}-hospital", "time_in_band"), get(f"{s2}-hospital", "stalls_per_100m")
+        door = get(f"{s2}-hospital", "door_passage_share")
+        ok7 = None if door[2] == 0 else door[0] < 0.5
+        lines.append(
+            f"6. *In the hospital it cannot enter the small (0.9 m) doors (Fig. 6).* {_verdict(ok7)}: "
+            f"{door[0]:.0%} ± {door[1]:.0%} of rollouts pass through any door. (Reproduced when fewer than "
+            "half do.)"
+        )
+        ok8 = tib6[0] >= 0.5 and st6[0] > 0
+        lines.append(
+            f"7. *In the hospital it usually follows the wall but sometimes collides (Fig. 6).* "
+            f"{_verdict(ok8)}: time in band {tib6[0]:.2f} ± {tib6[1]:.2f}, {st6[0]:.2f} ± {st6[1]:.2f} "
+            "stalls per 100 m. (Reproduced when time in band >= 0.5 and there are some stalls.)"
+        )
+        z6, z5 = get(f"{s2}-hospital", "zero_q_share"), get(f"{s2}-office", "zero_q_share")
+        ok9 = z6[0] > z5[0] and z6[0] >= 0.05
+        lines.append(
+            f"8. *In the hospital it meets many '0' states (Q row all zero).* {_verdict(ok9)}: "
+            f"{z6[0]:.3f} ± {z6[1]:.3f} of state visits there vs {z5[0]:.3f} ± {z5[1]:.3f} in the office. "
+            "(Reproduced when the share is higher in the hospital and at least 5%.)"
+        )
+        lines.append("")
+    return lines
+
+
+def _settings(cfgs: dict[str, Config]) -> list[str]:
+    lines = ["## Settings", ""]
+    lines += [
+        "Values the paper leaves open, as marked `ours` in the built-in config files:",
+        "",
+    ]
+    for name in cfgs:
+        try:
+            text = resources.files("wallfollow").joinpath("configs", f"{name}.toml").read_text("utf-8")
+        except (FileNotFoundError, OSError):
+            continue
+        ours = [ln.strip() for ln in text.splitlines() if "ours" in ln and "=" in ln.split("#")[0]]
+        changed = [ln.strip() for ln in text.splitlines() if "CHANGED" in ln]
+        lines += [f"`{name}`:", "", "```", *ours, *changed, "```", ""]
+    for name, cfg in cfgs.items():
+        summary = f"<details><summary>Resolved config `{name}` (seed varies per run)</summary>"
+        lines += [summary, "", "```toml", to_toml(cfg).rstrip(), "```", "", "</details>", ""]
+    return lines
