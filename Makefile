@@ -25,8 +25,7 @@ pytest: $(STAMP)
 	$(BIN)/pytest
 
 reproduce: $(STAMP)
-	$(BIN)/wallfollow train --config paper --out runs/paper --force
-	$(BIN)/wallfollow evaluate runs/paper --world office --episodes 10
+	$(BIN)/wallfollow reproduce
 
 bench: $(STAMP)
 	$(BIN)/wallfollow bench --json

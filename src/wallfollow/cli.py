@@ -15,17 +15,22 @@ import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any, TypeAlias
+from typing import TYPE_CHECKING, Any, TypeAlias
 
 from wallfollow import __version__
 from wallfollow.errors import WallfollowError
+
+if TYPE_CHECKING:
+    from wallfollow.checkpoint import Checkpoint
+    from wallfollow.config import Config
+    from wallfollow.rundir import RunDir
 
 Handler = Callable[[argparse.Namespace], int]
 Subparsers: TypeAlias = "argparse._SubParsersAction[argparse.ArgumentParser]"
 
 EXIT_OK = 0
 EXIT_ERROR = 2  # bad input, as argparse uses for usage errors
-EXIT_INTERRUPTED = 130  # 128 + SIGINT, the shell's convention
+EXIT_INTERRUPTED = 130  # 128 + SIGINT, the shell's convention (143 = 128 + SIGTERM for train)
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -129,9 +134,11 @@ def _add_train(subparsers: Subparsers) -> None:
     p = subparsers.add_parser(
         "train",
         help="train a Sarsa(lambda) wall follower through a config's curriculum into a run directory",
-        description="Train one learner through every stage of a config (the paper's: small room, office).",
+        description="Train one learner through every stage of a config (the paper's: small room, office). "
+        "Ctrl-C or SIGTERM stops after the current episode with a checkpoint; --resume continues a stopped "
+        "or killed run and ends with the same files as an uninterrupted run.",
     )
-    p.add_argument("--config", default="paper", help="built-in config (paper, robust) or a TOML file")
+    p.add_argument("--config", default=None, help="built-in config (paper, robust) or a TOML file")
     p.add_argument("--seed", type=int, default=None, help="the run's seed (default: the config's)")
     p.add_argument("--out", type=Path, default=None, help="run directory (default runs/CONFIG-seedN)")
     p.add_argument(
@@ -142,6 +149,9 @@ def _add_train(subparsers: Subparsers) -> None:
         help="override any config key, e.g. --set agent.gamma=0.9 --set stages.0.episodes=100",
     )
     p.add_argument("--force", action="store_true", help="replace an existing run directory")
+    p.add_argument(
+        "--resume", type=Path, default=None, metavar="RUN", help="continue RUN from its checkpoint.npz"
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(handler=_run_train)
 
@@ -149,6 +159,7 @@ def _add_train(subparsers: Subparsers) -> None:
 def _run_train(args: argparse.Namespace) -> int:
     import datetime
     import platform
+    import signal
 
     import numba
     import numpy as np
@@ -158,41 +169,73 @@ def _run_train(args: argparse.Namespace) -> int:
     from wallfollow.rundir import RunDir
     from wallfollow.train import EpisodeLog, train
 
-    cfg = load_config(args.config)
-    overrides = list(args.set) + ([f"seed={args.seed}"] if args.seed is not None else [])
-    cfg = apply_overrides(cfg, overrides)
-    out = args.out if args.out is not None else Path("runs") / f"{cfg.name}-seed{cfg.seed}"
-    run = RunDir.create(out, force=args.force)
-    run.write_config(cfg)
-    meta: dict[str, Any] = {
-        "wallfollow": __version__, "python": platform.python_version(), "numpy": np.__version__,
-        "numba": numba.__version__, "config": cfg.name, "seed": cfg.seed,
-        "started": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
-    }  # fmt: skip
+    def now() -> str:
+        return datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
+
+    resume: Checkpoint | None = None
+    if args.resume is not None:
+        chosen = {"--config": args.config, "--set": args.set, "--seed": args.seed, "--out": args.out,
+                  "--force": args.force}  # fmt: skip
+        given = [flag for flag, v in chosen.items() if v not in (None, [], False)]
+        if given:
+            raise WallfollowError(f"--resume continues the run's own config.toml; drop {', '.join(given)}")
+        run, cfg, resume, meta = _open_resumable(args.resume)
+        total = sum(st.episodes for st in cfg.stages)
+        if resume is not None and resume.episodes_done == total:
+            print(f"{run.path} is already finished ({total} episodes); nothing to resume")
+            return EXIT_OK
+        meta.setdefault("resumed", []).append(now())
+    else:
+        cfg = load_config(args.config if args.config is not None else "paper")
+        overrides = list(args.set) + ([f"seed={args.seed}"] if args.seed is not None else [])
+        cfg = apply_overrides(cfg, overrides)
+        meta = {
+            "wallfollow": __version__, "python": platform.python_version(), "numpy": np.__version__,
+            "numba": numba.__version__, "config": cfg.name, "seed": cfg.seed, "started": now(),
+        }  # fmt: skip
+        out = args.out if args.out is not None else Path("runs") / f"{cfg.name}-seed{cfg.seed}"
+        run = RunDir.create(out, force=args.force, cfg=cfg, meta=meta)
     run.write_meta(meta)
     total = sum(st.episodes for st in cfg.stages)
     returns: list[float] = []
+    done = 0 if resume is None else resume.episodes_done
     bar_opts: dict[str, Any] = {"unit": "ep", "disable": args.quiet, "file": sys.stderr, "mininterval": 0.5}
-    with tqdm(total=total, **bar_opts) as bar:
-        t0 = time.perf_counter()
+    stop_signal: list[int] = []  # the signal that asked to stop, set by the handler, read between episodes
+    handlers = {sig: signal.signal(sig, lambda signum, _f: stop_signal.append(signum))
+                for sig in (signal.SIGINT, signal.SIGTERM)}  # fmt: skip
+    try:
+        with tqdm(total=total, initial=done, **bar_opts) as bar:
+            t0 = time.perf_counter()
 
-        def progress(log: EpisodeLog, states: int) -> None:
-            returns.append(log.ret)
-            recent = returns[-20:]
-            rate = states / max(time.perf_counter() - t0, 1e-9)
-            bar.set_postfix_str(
-                f"{log.stage} states/s={rate:,.0f} return~{sum(recent) / len(recent):.1f}", refresh=False
-            )
-            bar.update(1)
+            def progress(log: EpisodeLog, states: int) -> None:
+                returns.append(log.ret)
+                recent = returns[-20:]
+                rate = states / max(time.perf_counter() - t0, 1e-9)
+                bar.set_postfix_str(
+                    f"{log.stage} states/s={rate:,.0f} return~{sum(recent) / len(recent):.1f}", refresh=False
+                )
+                bar.update(1)
 
-        result = train(cfg, run, progress)
+            result = train(cfg, run, progress, stop=lambda: bool(stop_signal), resume=resume)
+    finally:
+        for sig, old in handlers.items():
+            signal.signal(sig, old)
     states_per_s = result.states / max(result.wall_s, 1e-9)
     rtf = result.sim_s / max(result.wall_s, 1e-9)
     meta.update(
-        finished=datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
         episodes=len(result.episodes), states=result.states, wall_s=result.wall_s, sim_s=result.sim_s,
         states_per_s=states_per_s, realtime_factor=rtf,
     )  # fmt: skip
+    if result.stopped:
+        run.write_meta(meta)
+        name = signal.Signals(stop_signal[0]).name
+        print(
+            f"wallfollow: stopped by {name} after episode {len(result.episodes)} of {total}, checkpoint "
+            f"saved; continue with: wallfollow train --resume {run.path}",
+            file=sys.stderr,
+        )
+        return 128 + stop_signal[0]
+    meta.update(finished=now())
     run.write_meta(meta)
     print(
         f"trained {len(result.episodes)} episodes, {result.states:,} states in {result.wall_s:.1f} s: "
@@ -200,6 +243,32 @@ def _run_train(args: argparse.Namespace) -> int:
         f"{rtf:,.0f}x real time -> {run.path}"
     )
     return EXIT_OK
+
+
+def _open_resumable(path: Path) -> tuple[RunDir, Config, Checkpoint | None, dict[str, Any]]:
+    """(run, config, checkpoint or None, meta) of a run directory to resume, everything validated."""
+    from wallfollow.checkpoint import check_episodes_file, load_checkpoint
+    from wallfollow.config import load_config
+    from wallfollow.encoding import StateEncoder
+    from wallfollow.rundir import RunDir
+
+    run = RunDir(path)
+    if not run.path.is_dir():
+        raise WallfollowError("no such run directory to resume", str(run.path))
+    if not run.config_path.is_file():
+        raise WallfollowError("not a run directory (no config.toml)", str(run.path))
+    cfg = load_config(run.config_path)
+    ck = None
+    if run.checkpoint_path.exists():
+        ck = load_checkpoint(run.checkpoint_path, cfg, StateEncoder(cfg.encoder).n_states)
+        check_episodes_file(run, ck)
+    meta: dict[str, Any] = {}
+    try:
+        loaded = json.loads(run.meta_path.read_text(encoding="utf-8"))
+        meta = loaded if isinstance(loaded, dict) else {}
+    except (OSError, ValueError):
+        pass  # metadata only: started afresh rather than refusing to resume
+    return run, cfg, ck, meta
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -260,9 +329,134 @@ def _run_evaluate(args: argparse.Namespace) -> int:
 
 
 # ---------------------------------------------------------------------------------------------------------
+# view
+
+
+def _add_view(subparsers: Subparsers) -> None:
+    p = subparsers.add_parser(
+        "view",
+        help="watch a learned policy live in a pygame window, or record it to a GIF / MP4",
+        description=(
+            "Drive the robot greedily with a run's final Q (or a Q .npz) in a world. Keys: space pause, "
+            "n / right single-step, + / - speed, b beams, r restart the episode, q / esc quit. "
+            "--record writes a video headless instead. "
+            "Needs the viewer extra: pip install 'wallfollow[viewer]'."
+        ),
+    )
+    p.add_argument("source", metavar="RUN_OR_NPZ", type=Path, help="a run directory or a Q snapshot .npz")
+    p.add_argument("--world", default=None, metavar="NAME_OR_PATH", help="world (default: the last stage's)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the start poses and tie-breaks (default 0)")
+    p.add_argument("--config", default=None, help="config for a bare .npz (default: the run's, else paper)")
+    p.add_argument("--max-s", type=_positive_float, default=120.0, help="episode time cap [s] (default 120)")
+    p.add_argument(
+        "--record", metavar="OUT", type=Path, default=None, help="write OUT.gif or OUT.mp4, no window"
+    )
+    p.add_argument(
+        "--steps", type=_positive_int, default=None, help="policy steps to record or watch (default: --max-s)"
+    )
+    p.set_defaults(handler=_run_view)
+
+
+def _run_view(args: argparse.Namespace) -> int:
+    from wallfollow.viewer import Viewer, record, run_window
+
+    cfg, q, q_path = load_policy_source(args.source, args.config)
+    world = args.world if args.world is not None else cfg.stages[-1].world
+    viewer = Viewer(cfg, q, world, args.seed, args.max_s)
+    if args.record is not None:
+        steps = args.steps if args.steps is not None else max(1, round(args.max_s / cfg.state_s))
+        frames = record(viewer, args.record, steps)
+        print(f"wrote {args.record}: {frames} frames of {q_path} in {world}")
+        return EXIT_OK
+    run_window(viewer, args.steps)
+    return EXIT_OK
+
+
+# ---------------------------------------------------------------------------------------------------------
+# plot
+
+
+def _add_plot(subparsers: Subparsers) -> None:
+    p = subparsers.add_parser(
+        "plot",
+        help="draw a run's figures: learning curve, value function per snapshot, evaluated trajectories",
+        description="Write RUN/figures/*.png (or --out DIR) from a run directory's episodes.csv, q/*.npz "
+        "and eval/*.npz (written by `wallfollow reproduce`).",
+    )
+    p.add_argument("run", metavar="RUN", type=Path, help="a run directory")
+    p.add_argument("--out", type=Path, default=None, help="folder for the PNGs (default RUN/figures)")
+    p.set_defaults(handler=_run_plot)
+
+
+def _run_plot(args: argparse.Namespace) -> int:
+    from wallfollow.plots import plot_run
+
+    if not (args.run / "config.toml").is_file():
+        raise WallfollowError("not a run directory (no config.toml)", str(args.run))
+    for path in plot_run(args.run, args.out):
+        print(f"wrote {path}")
+    return EXIT_OK
+
+
+# ---------------------------------------------------------------------------------------------------------
+# reproduce
+
+
+def _add_reproduce(subparsers: Subparsers) -> None:
+    p = subparsers.add_parser(
+        "reproduce",
+        help="the paper's protocol end to end for N seeds and both configs: train, evaluate, report",
+        description="Train the paper and robust configs for N seeds each (in parallel), evaluate the "
+        "snapshots after stage 1 and stage 2 in small_room, office and hospital, and write DIR/report.md "
+        "with the metrics (mean ± 95% CI over seeds), the figures and a verdict per paper claim.",
+    )
+    p.add_argument("--seeds", type=_positive_int, default=10, help="training seeds per config (default 10)")
+    p.add_argument("--out", type=Path, default=Path("runs/reproduce"), help="output folder")
+    p.add_argument("--jobs", type=_positive_int, default=None, help="processes (default: CPU count)")
+    p.add_argument("--configs", default="paper,robust", help="comma-separated configs (default both)")
+    p.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE", help="config override for every config"
+    )
+    p.add_argument("--starts", type=_positive_int, default=10, help="evaluation start poses, K (default 10)")
+    p.add_argument("--eval-seed", type=int, default=0, help="evaluation seed (default 0)")
+    p.add_argument("--cap-small-room", type=_positive_float, default=120.0, help="eval cap [s] (120)")
+    p.add_argument("--cap-office", type=_positive_float, default=300.0, help="eval cap [s] (300)")
+    p.add_argument("--cap-hospital", type=_positive_float, default=300.0, help="eval cap [s] (300)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(handler=_run_reproduce)
+
+
+def _run_reproduce(args: argparse.Namespace) -> int:
+    from wallfollow.reproduce import EvalSpec, reproduce
+
+    caps = {"small_room": args.cap_small_room, "office": args.cap_office, "hospital": args.cap_hospital}
+    configs = [c.strip() for c in args.configs.split(",") if c.strip()]
+    t0 = time.perf_counter()
+    report = reproduce(
+        args.out,
+        args.seeds,
+        args.jobs,
+        args.set,
+        EvalSpec(args.starts, caps, args.eval_seed),
+        configs,
+        show_progress=not args.quiet,
+    )
+    print(f"wrote {report} in {time.perf_counter() - t0:.0f} s")
+    return EXIT_OK
+
+
+# ---------------------------------------------------------------------------------------------------------
 # entry point
 
-_SUBCOMMANDS: list[Callable[[Subparsers], None]] = [_add_world, _add_bench, _add_train, _add_evaluate]
+_SUBCOMMANDS: list[Callable[[Subparsers], None]] = [
+    _add_world,
+    _add_bench,
+    _add_train,
+    _add_evaluate,
+    _add_view,
+    _add_plot,
+    _add_reproduce,
+]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,70 @@
+"""``wallfollow reproduce`` with 2 seeds and tiny budgets writes a complete report, independent of --jobs."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from wallfollow.cli import main
+
+TINY = ["stages.0.episodes=10", "stages.1.episodes=2", "snapshot_every=5", "stages.1.max_episode_s=20",
+        "stages.0.max_episode_s=20"]  # fmt: skip
+EVAL = ["--starts", "2", "--cap-small-room", "10", "--cap-office", "15", "--cap-hospital", "15", "--quiet"]
+
+
+def run_reproduce(out: Path, jobs: int, configs: str = "paper,robust") -> int:
+    sets = [a for s in TINY for a in ("--set", s)]
+    return main(["reproduce", "--seeds", "2", "--out", str(out), "--jobs", str(jobs), "--configs", configs,
+                 *sets, *EVAL])  # fmt: skip
+
+
+def test_reproduce_writes_a_complete_report(tmp_path: Path) -> None:
+    out = tmp_path / "rep"
+    assert run_reproduce(out, jobs=2) == 0
+    report = (out / "report.md").read_text(encoding="utf-8")
+    for name in ("paper", "robust"):
+        assert f"## Config `{name}`" in report
+        for fig in (
+            "10-small_room",
+            "10-office",
+            "12-office",
+            "12-hospital",
+            "value-function",
+            "learning-curves",
+        ):
+            png = out / "figures" / f"{name}-{fig}.png"
+            assert png.stat().st_size > 5000
+            assert f"figures/{name}-{fig}.png" in report
+        for seed in (0, 1):
+            evals = out / name / f"seed-{seed}" / "eval"
+            for key in ("10-small_room", "10-office", "12-small_room", "12-office", "12-hospital"):
+                record = json.loads((evals / f"{key}.json").read_text())
+                assert record["metrics"]["rollouts"] == 2
+                assert (evals / f"{key}.npz").is_file()
+    for metric in ("time_in_band", "stalls_per_100m", "mean_survival_s", "coverage", "mean_speed_mps",
+                   "distance_m", "oscillation_per_m", "states_visited", "zero_q_share",
+                   "top_room_entry_share", "door_passage_share"):  # fmt: skip
+        assert f"| {metric} |" in report
+    assert "## The paper's claims against the numbers" in report
+    assert report.count("reproduced**") + report.count("not measured") >= 16  # 8 claims x 2 configs
+    assert "## Settings" in report and "ours" in report
+
+
+def test_reproduce_is_independent_of_jobs(tmp_path: Path) -> None:
+    assert run_reproduce(tmp_path / "one", jobs=1, configs="robust") == 0
+    assert run_reproduce(tmp_path / "two", jobs=2, configs="robust") == 0
+
+    def evals(p: Path) -> str:  # as JSON text, so that NaN compares equal to NaN
+        return json.dumps([(r["seed"], r["evals"]) for r in json.loads((p / "results.json").read_text())])
+
+    assert evals(tmp_path / "one") == evals(tmp_path / "two")
+
+
+def test_reproduce_refuses_a_stage_end_that_is_not_a_snapshot(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    argv = ["reproduce", "--seeds", "1", "--out", str(tmp_path), "--set", "stages.0.episodes=7", "--quiet"]
+    assert main(argv) == 2
+    assert "not a Q snapshot" in capsys.readouterr().err
