@@ -80,6 +80,15 @@ def episodes_csv_bytes(rows: Iterable[Mapping[str, Any]]) -> bytes:
 def load_q(path: Path) -> tuple[NDArray[np.float64], NDArray[np.int64] | None]:
     """Q (states, actions) and visit counts (or None) from an ``.npz``, validated; never unpickles."""
     try:
+        with open(path, "rb") as f:
+            signature = f.read(6)
+    except FileNotFoundError:
+        raise WallfollowError("Q file not found", str(path)) from None
+    except OSError as exc:
+        raise WallfollowError(f"cannot read Q file: {exc}", str(path)) from None
+    if not signature.startswith((b"PK\x03\x04", b"\x93NUMPY")):  # numpy would guess "pickled data"
+        raise WallfollowError("not an .npz archive (corrupt, or not a Q file)", str(path))
+    try:
         loaded = np.load(path, allow_pickle=False)
     except FileNotFoundError:
         raise WallfollowError("Q file not found", str(path)) from None
