@@ -250,3 +250,10 @@ def test_inc_defines_models() -> None:
     assert re.search(r"sensor\(\s*range \[ 0\.0 8\.0 \] fov 180 samples 181 \)", text)
     for name in NAMES:
         assert re.search(r"sicklaser\(\s*pose \[ 0 0 0 45 \] \)", _world_text(name))
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_doors_file_matches_tool(name: str) -> None:
+    """The shipped doors file (package data used by evaluation) is the one the tool writes now."""
+    shipped = (WORLDS_DIR / f"{name}.doors.json").read_text(encoding="utf-8")
+    assert shipped == TOOL.doors_json(TOOL.WORLDS[name])

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import argparse
 import io
+import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -442,8 +443,26 @@ pioneer3dx
 """
 
 
+def doors_json(world: World) -> str:
+    """The world's doors in world coordinates [m] (the map is centred on the origin), as JSON.
+
+    Shipped beside the world as package data, so evaluation can tell when a robot passes a door without
+    this tool (which a pip install does not have).
+    """
+    doors = [
+        {
+            "x_m": round(d.x_m - world.width_m / 2, 6),
+            "y_m": round(d.y_m - world.height_m / 2, 6),
+            "width_m": d.width_m,
+            "along_x": d.along_x,
+        }
+        for d in world.doors
+    ]
+    return json.dumps({"world": world.name, "doors": doors}, indent=1) + "\n"
+
+
 def write_all(out_dir: Path) -> list[Path]:
-    """Write ``NAME.png`` and ``NAME.world`` for every built-in world into ``out_dir``."""
+    """Write ``NAME.png``, ``NAME.world`` and ``NAME.doors.json`` of every built-in world to ``out_dir``."""
     out_dir.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
     for name, world in WORLDS.items():
@@ -451,7 +470,9 @@ def write_all(out_dir: Path) -> list[Path]:
         png_path.write_bytes(encode_png(draw(name)))
         world_path = out_dir / f"{name}.world"
         world_path.write_text(world_file_text(world), encoding="utf-8")
-        written += [png_path, world_path]
+        doors_path = out_dir / f"{name}.doors.json"
+        doors_path.write_text(doors_json(world), encoding="utf-8")
+        written += [png_path, world_path, doors_path]
     return written
 
 

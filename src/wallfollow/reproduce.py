@@ -13,7 +13,6 @@ Trials run in a process pool; each is a pure function of its inputs, so the resu
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 import os
@@ -24,7 +23,6 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from types import ModuleType
 from typing import Any
 
 import numpy as np
@@ -105,28 +103,13 @@ def _in_rect(xy: NDArray[np.float64], rect: tuple[float, float, float, float]) -
     return inside
 
 
-def _load_draw_worlds() -> ModuleType | None:
-    path = Path(__file__).resolve().parents[2] / "tools" / "draw_worlds.py"
-    if not path.is_file():
-        return None
-    spec = importlib.util.spec_from_file_location("wallfollow_draw_worlds", path)
-    if spec is None or spec.loader is None:
-        return None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # dataclasses look their module up while the class is built
-    spec.loader.exec_module(module)
-    return module
+def hospital_doors() -> list[tuple[float, float, float, bool]]:
+    """(x, y, width, along_x) in world coordinates [m] of hospital's doors, from the shipped doors file.
 
-
-def hospital_doors() -> list[tuple[float, float, float, bool]] | None:
-    """(x, y, width, along_x) in world coordinates of hospital's doors, from tools/draw_worlds.py."""
-    tool = _load_draw_worlds()
-    if tool is None:
-        return None
-    world = tool.WORLDS["hospital"]
-    return [
-        (d.x_m - world.width_m / 2, d.y_m - world.height_m / 2, d.width_m, d.along_x) for d in world.doors
-    ]
+    ``sim/worlds/hospital.doors.json`` is written by ``tools/draw_worlds.py`` with the bitmap.
+    """
+    text = resources.files("wallfollow").joinpath("sim", "worlds", "hospital.doors.json").read_text("utf-8")
+    return [(d["x_m"], d["y_m"], d["width_m"], bool(d["along_x"])) for d in json.loads(text)["doors"]]
 
 
 def door_crossings(xy: NDArray[np.float64], doors: Sequence[tuple[float, float, float, bool]]) -> int:
