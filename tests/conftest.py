@@ -32,6 +32,16 @@ def box_grid(
     return OccupancyGrid(occ, res, (-width_m / 2, -height_m / 2))
 
 
+def assert_one_line_error(rc: int, stderr: str, names: str) -> None:
+    """The CLI's contract for bad input: exit 2, one stderr line naming ``names``, no traceback."""
+    assert rc == 2
+    assert "Traceback" not in stderr
+    lines = stderr.splitlines()
+    assert len(lines) == 1, stderr
+    assert lines[0].startswith("wallfollow: error: ")
+    assert names in lines[0]
+
+
 @pytest.fixture
 def stage_worlds() -> Path:
     if not STAGE_WORLDS.is_dir():

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from tests.conftest import assert_one_line_error
 from wallfollow.cli import main
 from wallfollow.config import apply_overrides, load_config
 from wallfollow.rundir import EPISODE_FIELDS
@@ -33,15 +34,6 @@ def _cli(*args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
         [sys.executable, "-m", "wallfollow.cli", *args], capture_output=True, text=True, timeout=300
     )
-
-
-def _assert_one_line_error(rc: int, stderr: str, names: str) -> None:
-    assert rc == 2
-    assert "Traceback" not in stderr
-    lines = stderr.splitlines()
-    assert len(lines) == 1, stderr
-    assert lines[0].startswith("wallfollow: error: ")
-    assert names in lines[0]
 
 
 def _tree_bytes(root: Path) -> dict[str, bytes]:
@@ -102,7 +94,7 @@ def test_existing_run_dir_refused_then_forced(tmp_path: Path, capsys: pytest.Cap
     capsys.readouterr()
     assert main(_train_args(out, "--seed", "9")) == 2
     err = capsys.readouterr().err
-    _assert_one_line_error(2, err, str(out))
+    assert_one_line_error(2, err, str(out))
     assert "--force" in err
     assert _tree_bytes(out) == before
 
@@ -129,7 +121,7 @@ def test_bad_set_is_one_line_and_writes_nothing(
     """A bad --set exits 2 with one stderr line naming the key, no traceback, and creates no run dir."""
     out = tmp_path / "run"
     rc = main(["train", "--out", str(out), "--set", override, "--quiet"])
-    _assert_one_line_error(rc, capsys.readouterr().err, key)
+    assert_one_line_error(rc, capsys.readouterr().err, key)
     assert not out.exists()
 
 
@@ -169,7 +161,7 @@ def test_bad_set_end_to_end(tmp_path: Path) -> None:
     """The same through a real process: exit 2, one line, no traceback, no directory."""
     out = tmp_path / "run"
     proc = _cli("train", "--out", str(out), "--set", "agent.lam=1.5", "--quiet")
-    _assert_one_line_error(proc.returncode, proc.stderr, "agent.lam")
+    assert_one_line_error(proc.returncode, proc.stderr, "agent.lam")
     assert proc.stdout == ""
     assert not out.exists()
 
@@ -179,7 +171,7 @@ def test_bad_config_file_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixtu
     bad = tmp_path / "bad.toml"
     bad.write_text("[agent\n", encoding="utf-8")
     rc = main(["train", "--config", str(bad), "--out", str(tmp_path / "run"), "--quiet"])
-    _assert_one_line_error(rc, capsys.readouterr().err, str(bad))
+    assert_one_line_error(rc, capsys.readouterr().err, str(bad))
     assert not (tmp_path / "run").exists()
 
 
@@ -281,14 +273,14 @@ def test_evaluate_bad_q_file_is_one_line(
     stderr line naming the file (never unpickles, never a traceback)."""
     path = _write_bad_sources(tmp_path)[name]
     rc = main(["evaluate", str(path), "--world", "small_room", "--episodes", "1", "--max-s", "1"])
-    _assert_one_line_error(rc, capsys.readouterr().err, str(path))
+    assert_one_line_error(rc, capsys.readouterr().err, str(path))
 
 
 def test_evaluate_pickled_object_end_to_end(tmp_path: Path) -> None:
     """Through a real process, a pickled object array is refused in one line."""
     path = _write_bad_sources(tmp_path)["object.npy"]
     proc = _cli("evaluate", str(path), "--world", "small_room", "--episodes", "1", "--max-s", "1")
-    _assert_one_line_error(proc.returncode, proc.stderr, str(path))
+    assert_one_line_error(proc.returncode, proc.stderr, str(path))
 
 
 def test_evaluate_run_dir_without_snapshots(
@@ -299,10 +291,10 @@ def test_evaluate_run_dir_without_snapshots(
     run.mkdir()
     (run / "config.toml").write_bytes((trained / "config.toml").read_bytes())
     rc = main(["evaluate", str(run), "--world", "small_room", "--episodes", "1", "--max-s", "1"])
-    _assert_one_line_error(rc, capsys.readouterr().err, str(run))
+    assert_one_line_error(rc, capsys.readouterr().err, str(run))
 
 
 def test_evaluate_bad_world_is_one_line(trained: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """An unknown --world exits 2 with one line naming it."""
     rc = main(["evaluate", str(trained), "--world", "nowhere", "--episodes", "1", "--max-s", "1"])
-    _assert_one_line_error(rc, capsys.readouterr().err, "nowhere")
+    assert_one_line_error(rc, capsys.readouterr().err, "nowhere")

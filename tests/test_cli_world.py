@@ -12,6 +12,7 @@ import pytest
 from numpy.typing import NDArray
 from PIL import Image
 
+from tests.conftest import assert_one_line_error
 from wallfollow import __version__
 from wallfollow.cli import main
 
@@ -48,15 +49,6 @@ def _floorplan_world(tmp_path: Path, bitmap: str, size: str = "1 1 0.5", name: s
 def _png(tmp_path: Path, pixels: NDArray[np.uint8]) -> str:
     Image.fromarray(pixels, mode="L").save(tmp_path / "map.png")
     return "map.png"
-
-
-def _assert_one_line_error(rc: int, stderr: str, names: str) -> None:
-    assert rc == 2
-    assert "Traceback" not in stderr
-    lines = stderr.splitlines()
-    assert len(lines) == 1, stderr
-    assert lines[0].startswith("wallfollow: error: ")
-    assert names in lines[0]
 
 
 def test_world_office_json_in_subprocess() -> None:
@@ -107,7 +99,7 @@ def test_world_png(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
 def test_png_into_missing_directory_is_an_error(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "no" / "such" / "dir.png"
     rc = main(["world", "small_room", "--png", str(out)])
-    _assert_one_line_error(rc, capsys.readouterr().err, str(out))
+    assert_one_line_error(rc, capsys.readouterr().err, str(out))
 
 
 def test_stage4_obstacle_return_turns_collisions_off(capsys: pytest.CaptureFixture[str]) -> None:
@@ -125,7 +117,7 @@ def test_stage4_obstacle_return_turns_collisions_off(capsys: pytest.CaptureFixtu
 def test_missing_world_in_subprocess(tmp_path: Path) -> None:
     missing = tmp_path / "nope.world"
     proc = _cli("world", str(missing))
-    _assert_one_line_error(proc.returncode, proc.stderr, str(missing))
+    assert_one_line_error(proc.returncode, proc.stderr, str(missing))
     assert proc.stdout == ""
 
 
@@ -133,14 +125,14 @@ def test_syntax_error_names_file_and_line(tmp_path: Path, capsys: pytest.Capture
     world = tmp_path / "broken.world"
     world.write_text('floorplan\n(\n  bitmap "map.png"\n  size [ 1 2\n', encoding="utf-8")
     rc = main(["world", str(world)])
-    _assert_one_line_error(rc, capsys.readouterr().err, f"{world}:4")
+    assert_one_line_error(rc, capsys.readouterr().err, f"{world}:4")
 
 
 def test_missing_bitmap(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     world = _floorplan_world(tmp_path, "missing.png")
     rc = main(["world", str(world)])
     err = capsys.readouterr().err
-    _assert_one_line_error(rc, err, f"{world}:4")
+    assert_one_line_error(rc, err, f"{world}:4")
     assert "missing.png" in err
 
 
@@ -149,7 +141,7 @@ def test_bitmap_not_an_image(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     world = _floorplan_world(tmp_path, "map.png")
     rc = main(["world", str(world)])
     err = capsys.readouterr().err
-    _assert_one_line_error(rc, err, str(world))
+    assert_one_line_error(rc, err, str(world))
     assert "map.png" in err
 
 
@@ -157,7 +149,7 @@ def test_all_obstacle_map(tmp_path: Path, capsys: pytest.CaptureFixture[str]) ->
     world = _floorplan_world(tmp_path, _png(tmp_path, np.zeros((20, 20), dtype=np.uint8)))
     rc = main(["world", str(world)])
     err = capsys.readouterr().err
-    _assert_one_line_error(rc, err, str(world))
+    assert_one_line_error(rc, err, str(world))
     assert "no free space" in err
 
 
@@ -167,7 +159,7 @@ def test_map_without_start_pose(tmp_path: Path, capsys: pytest.CaptureFixture[st
     world = _floorplan_world(tmp_path, _png(tmp_path, pixels))
     rc = main(["world", str(world), "--json"])
     captured = capsys.readouterr()
-    _assert_one_line_error(rc, captured.err, str(world))
+    assert_one_line_error(rc, captured.err, str(world))
     assert "no start pose" in captured.err
     assert captured.out == ""
 
