@@ -2,8 +2,9 @@
 
 For each seed: train the config's full curriculum, then run the greedy policy in `small_room` for 120 s
 from 10 seeded start poses; a seed passes when at least 8 runs have no stall and the reward region reads
-GOOD for at least 70% of all states. Also prints the mean greedy episode length of the trained policy and of
-the untrained (all-zero Q) policy from the same starts.
+GOOD for at least 70% of all states. Also prints the mean greedy episode length and survival time (to a
+stall or to where the wall was lost) of the trained policy and of the untrained (all-zero Q) policy from the
+same starts, and how many seeds survive at least 3x as long as the untrained policy.
 
     python tools/seed_share.py --config paper --seeds 20 [--set agent.gamma=0.9 ...]
 """
@@ -47,14 +48,17 @@ def main() -> None:
                 "good_fraction": round(float(states.mean()), 3),
                 "mean_episode_s": round(float(np.mean([r.sim_s for r in trained])), 2),
                 "untrained_mean_episode_s": round(float(np.mean([r.sim_s for r in untrained])), 2),
+                "survival_s": round(float(np.mean([r.survival_s for r in trained])), 2),
+                "untrained_survival_s": round(float(np.mean([r.survival_s for r in untrained])), 2),
                 "states_per_s": round(result.states / result.wall_s),
             }
         )
         print(json.dumps(rows[-1]), flush=True)
     clean = sum(r["clean"] for r in rows)
+    learned = sum(r["survival_s"] >= 3.0 * r["untrained_survival_s"] for r in rows)
     print(
         f"{args.config} {' '.join(args.set)}: {clean}/{len(rows)} seeds clean; "
-        f"{time.perf_counter() - t0:.0f} s"
+        f"{learned}/{len(rows)} survive >= 3x the all-zero Q policy; {time.perf_counter() - t0:.0f} s"
     )
 
 
