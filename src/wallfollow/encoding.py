@@ -29,7 +29,8 @@ class StateEncoder:
         self.n_states = 3**self.n_regions
         self.reward_region = cfg.reward_region - 1  # 0-based
         self._powers = 3 ** np.arange(self.n_regions, dtype=np.int64)
-        self._reward_class = (np.arange(self.n_states) // 3**self.reward_region) % 3
+        # The reward region's class in every state, for vectorised lookups: reward_classes[states].
+        self.reward_classes: NDArray[np.int64] = (np.arange(self.n_states) // 3**self.reward_region) % 3
 
     def encode(self, classes: NDArray[np.int8]) -> NDArray[np.int64]:
         """State indices (N,) of region classes (N, regions)."""
@@ -42,7 +43,7 @@ class StateEncoder:
 
     def reward_class(self, state: int) -> int:
         """The reward region's class in ``state``."""
-        return int(self._reward_class[state])
+        return int(self.reward_classes[state])
 
     def label(self, state: int) -> str:
         """e.g. ``R1=HIGH R2=HIGH R3=GOOD R4=GOOD``."""

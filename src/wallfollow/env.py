@@ -312,8 +312,6 @@ class WallFollowVectorEnv(VectorEnv[Any, Any, Any]):
         self.max_episode_steps = int(max_episode_steps)
         self._commands = action_commands(cfg)
         self._rewards = reward_table(cfg.reward, self.encoder)
-        self._reward_class = np.array([self.encoder.reward_class(s) for s in range(self.encoder.n_states)])
-        self._powers = 3 ** np.arange(self.encoder.n_regions, dtype=np.int64)
         self._stall_reward = cfg.reward.stall
         self._lost_states = proto.lost_states
         self.single_observation_space = _observation_space(observation, cfg, self.encoder.n_states)
@@ -332,9 +330,9 @@ class WallFollowVectorEnv(VectorEnv[Any, Any, Any]):
         for i in idx.tolist():
             self.world.set_poses(self.starts.sample(self._rngs[i], 1)[0], i)
         classes = self.world.classify(self.regions)[idx]
-        self.states[idx] = classes.astype(np.int64) @ self._powers
+        self.states[idx] = self.encoder.encode(classes)
         self.steps[idx] = 0
-        self._was_good[idx] = self._reward_class[self.states[idx]] == GOOD
+        self._was_good[idx] = self.encoder.reward_classes[self.states[idx]] == GOOD
         self._high_run[idx] = 0
 
     def _obs(self) -> NDArray[Any]:
@@ -377,9 +375,9 @@ class WallFollowVectorEnv(VectorEnv[Any, Any, Any]):
         stalled, classes = self.world.step_classify(
             self.world.prepare_commands(self._commands[a]), self.cfg.episode.cycles_per_state, self.regions
         )
-        s2 = classes.astype(np.int64) @ self._powers
+        s2 = self.encoder.encode(classes)
         rewards = np.where(stalled, self._stall_reward, self._rewards[s2, a, self._was_good.astype(np.int64)])
-        rc = self._reward_class[s2]
+        rc = self.encoder.reward_classes[s2]
         self._was_good = rc == GOOD
         self._high_run = np.where(rc == HIGH, self._high_run + 1, 0)
         self.steps += 1

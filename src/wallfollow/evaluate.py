@@ -69,7 +69,7 @@ def rollout(
         if step.terminated or step.truncated:
             break
     st = np.asarray(states, dtype=np.int64)
-    classes = np.array([task.encoder.reward_class(int(x)) for x in st], dtype=np.int64)
+    classes = task.encoder.reward_classes[st]
     return Rollout(
         np.asarray(poses), st, np.asarray(actions, dtype=np.int64), np.asarray(rewards), step.end,
         task.sim_s, task.distance_m, classes[1:] == GOOD, classes == HIGH, task.state_s,

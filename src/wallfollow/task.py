@@ -92,7 +92,8 @@ class WallFollowTask:
         self.commands = [self.world.prepare_commands(row[None, :]) for row in action_commands(cfg)]
         self._rewards = reward_table(cfg.reward, self.encoder).tolist()
         self._stall_reward = cfg.reward.stall
-        self._reward_class = [self.encoder.reward_class(s) for s in range(self.encoder.n_states)]
+        # Plain lists of the encoder's tables: one robot's step indexes them faster than numpy arrays.
+        self._reward_class = self.encoder.reward_classes.tolist()
         self._powers = [3**i for i in range(self.encoder.n_regions)]
         self.cycles = cfg.episode.cycles_per_state
         self.state_s = cfg.state_s
