@@ -48,7 +48,8 @@ def test_reproduce_writes_a_complete_report(tmp_path: Path) -> None:
                    "top_room_entry_share", "door_passage_share"):  # fmt: skip
         assert f"| {metric} |" in report
     assert "## The paper's claims against the numbers" in report
-    assert report.count("reproduced**") + report.count("not measured") >= 16  # 8 claims x 2 configs
+    verdicts = ("reproduced**", "inconclusive**", "not measured**")
+    assert sum(report.count(v) for v in verdicts) >= 16  # 8 claims x 2 configs
     assert "## Settings" in report and "ours" in report
 
 

@@ -358,6 +358,7 @@ def representative_seed(results: list[dict[str, Any]], config: str, key: str) ->
 def write_report(
     out: Path, results: list[dict[str, Any]], cfgs: dict[str, Config], evals: EvalSpec, overrides: list[str]
 ) -> Path:
+    from wallfollow.claims import claims_section
     from wallfollow.evaluate import load_trajectories
     from wallfollow.plots import pick_snapshots, plot_learning_curves, plot_trajectories, plot_value_function
     from wallfollow.rundir import RunDir, atomic_write_text, load_q
@@ -375,7 +376,7 @@ def write_report(
         + (f" Overrides applied to every config: `{' '.join(overrides)}`." if overrides else ""),
         "",
     ]
-    claims_data: dict[str, dict[str, Any]] = {}
+    plans: dict[str, tuple[int, int]] = {}
     for name, cfg in cfgs.items():
         plan = eval_plan(cfg)
         s1, s2 = plan[0][0], plan[-1][0]
@@ -397,8 +398,7 @@ def write_report(
                 continue
             lines.append(f"| {metric} | " + " | ".join(cells) + " |")
         lines.append("")
-        claims_data[name] = {"s1": s1, "s2": s2, "clean1": clean1, "clean2": clean2,
-                             "get": lambda k, m, n=name: ci(_values(results, n, k, m))}  # fmt: skip
+        plans[name] = (s1, s2)
         # figures for a representative seed
         seed = representative_seed(results, name, f"{s2}-office")
         run = RunDir(out / name / f"seed-{seed}")
@@ -439,7 +439,7 @@ def write_report(
         ]
         for caption, p in figs:
             lines += [f"**{caption}**", "", f"![{caption}]({p.relative_to(out).as_posix()})", ""]
-    lines += _claims(claims_data)
+    lines += claims_section(results, plans)
     lines += _settings(cfgs)
     lines += ["## Runs", "", "| config | seed | training wall time [s] | states |", "|---|---|---|---|"]
     lines += [f"| {r['config']} | {r['seed']} | {r['train_wall_s']:.1f} | {r['states']:,} |" for r in results]
@@ -448,93 +448,6 @@ def write_report(
     atomic_write_text(path, "\n".join(lines))
     atomic_write_text(out / "results.json", json.dumps(results, indent=1) + "\n")
     return path
-
-
-def _verdict(ok: bool | None) -> str:
-    return "not measured" if ok is None else ("**reproduced**" if ok else "**not reproduced**")
-
-
-def _claims(data: dict[str, dict[str, Any]]) -> list[str]:
-    """One paragraph per paper claim, each verdict computed from the numbers."""
-    lines = ["## The paper's claims against the numbers", ""]
-    for name, d in data.items():
-        s1, s2, get = d["s1"], d["s2"], d["get"]
-        lines += [f"### `{name}`", ""]
-        # Fig. 2
-        share = float(np.mean(d["clean1"])) if d["clean1"] else math.nan
-        tib = get(f"{s1}-small_room", "time_in_band")
-        ok = share >= 0.5
-        lines.append(
-            f"1. *After {s1} episodes it follows the wall in the small room (Fig. 2).* {_verdict(ok)}: "
-            f"{share:.0%} of seeds are clean followers there; time in band {tib[0]:.2f} ± {tib[1]:.2f}. "
-            "(Reproduced when at least half of the seeds are clean.)"
-        )
-        # Fig. 4
-        top = get(f"{s1}-office", "top_room_entry_share")
-        cov1, cov2 = get(f"{s1}-office", "coverage"), get(f"{s2}-office", "coverage")
-        ok4 = None if top[2] == 0 else top[0] < 0.5
-        lines.append(
-            f"2. *After {s1} episodes it fails to follow the wall through the office and does not enter the "
-            f"two top rooms (Fig. 4).* {_verdict(ok4)}: {top[0]:.0%} ± {top[1]:.0%} of the rollouts that "
-            "start outside them enter a top room (room A or B, either side of the top hallway); wall-line "
-            "coverage "
-            f"{cov1[0]:.2f} ± {cov1[1]:.2f} (after {s2}: {cov2[0]:.2f} ± {cov2[1]:.2f}). (Reproduced when "
-            "fewer than half of the rollouts enter.)"
-        )
-        # Fig. 5 collisions
-        st = get(f"{s2}-office", "stalls_per_100m")
-        ok5 = st[0] < 0.1 and st[0] + st[1] < 0.5
-        lines.append(
-            f"3. *After {s2} episodes it follows the wall in the office without collisions (Fig. 5).* "
-            f"{_verdict(ok5)}: {st[0]:.2f} ± {st[1]:.2f} stalls per 100 m. (Reproduced when the mean is "
-            "below 0.1 and the CI's upper end below 0.5 per 100 m.)"
-        )
-        # Fig. 5 rooms
-        top2 = get(f"{s2}-office", "top_room_entry_share")
-        ok5b = None if top2[2] == 0 else top2[0] >= 0.5
-        lines.append(
-            f"4. *After {s2} episodes it enters the rooms it goes by (Fig. 5).* {_verdict(ok5b)}: "
-            f"{top2[0]:.0%} ± {top2[1]:.0%} of the rollouts that start outside the top rooms enter one, "
-            f"coverage {cov2[0]:.2f}. "
-            "(Reproduced when at least half enter a top room.)"
-        )
-        # Fig. 5 oscillation
-        ho, eo = (
-            get(f"{s2}-office", "hallway_oscillation_per_m"),
-            get(f"{s2}-office", "elsewhere_oscillation_per_m"),
-        )
-        hs, es = get(f"{s2}-office", "hallway_speed_mps"), get(f"{s2}-office", "elsewhere_speed_mps")
-        ok6 = None if ho[2] == 0 or eo[2] == 0 else (ho[0] > eo[0] and hs[0] < es[0])
-        lines.append(
-            f"5. *In the narrow top hallway it oscillates and moves slowly (Fig. 5).* {_verdict(ok6)}: "
-            f"turn switches {ho[0]:.2f} ± {ho[1]:.2f} per m in the hallway vs {eo[0]:.2f} ± {eo[1]:.2f} "
-            f"elsewhere; speed {hs[0]:.3f} vs {es[0]:.3f} m/s (n = {ho[2]} seeds reached the hallway). "
-            "(Reproduced when both the switch rate is higher and the speed lower in the hallway.)"
-        )
-        # Fig. 6
-        tib6, st6 = get(f"{s2}-hospital", "time_in_band"), get(f"{s2}-hospital", "stalls_per_100m")
-        door = get(f"{s2}-hospital", "door_passage_share")
-        ok7 = None if door[2] == 0 else door[0] < 0.5
-        lines.append(
-            f"6. *In the hospital it cannot enter the small (0.9 m) doors (Fig. 6).* {_verdict(ok7)}: "
-            f"{door[0]:.0%} ± {door[1]:.0%} of rollouts pass through any door. (Reproduced when fewer than "
-            "half do.)"
-        )
-        ok8 = tib6[0] >= 0.5 and st6[0] > 0
-        lines.append(
-            f"7. *In the hospital it usually follows the wall but sometimes collides (Fig. 6).* "
-            f"{_verdict(ok8)}: time in band {tib6[0]:.2f} ± {tib6[1]:.2f}, {st6[0]:.2f} ± {st6[1]:.2f} "
-            "stalls per 100 m. (Reproduced when time in band >= 0.5 and there are some stalls.)"
-        )
-        z6, z5 = get(f"{s2}-hospital", "zero_q_share"), get(f"{s2}-office", "zero_q_share")
-        ok9 = z6[0] > z5[0] and z6[0] >= 0.05
-        lines.append(
-            f"8. *In the hospital it meets many '0' states (Q row all zero).* {_verdict(ok9)}: "
-            f"{z6[0]:.3f} ± {z6[1]:.3f} of state visits there vs {z5[0]:.3f} ± {z5[1]:.3f} in the office. "
-            "(Reproduced when the share is higher in the hospital and at least 5%.)"
-        )
-        lines.append("")
-    return lines
 
 
 def _settings(cfgs: dict[str, Config]) -> list[str]:
