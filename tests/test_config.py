@@ -184,7 +184,7 @@ def _error(overrides: list[str]) -> WallfollowError:
         ("stages.1.epsilon=1.5", "stages.1.epsilon"),
         ("stages.0.episodes=-1", "stages.0.episodes"),
         ("stages.0.max_episode_s=0", "stages.0.max_episode_s"),
-        ("agent.trace=dutch", "agent.trace"),
+        ("agent.trace=eligibility", "agent.trace"),
         ("reward.variant=other", "reward.variant"),
         ("encoder.reward_region=5", "encoder.reward_region"),
         ("encoder.region_bounds_deg=[0, 0]", "encoder.region_bounds_deg"),

@@ -15,6 +15,7 @@ from gymnasium.utils.env_checker import check_env
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
 import wallfollow  # noqa: F401  registers the env
+from wallfollow.agent.behaviour import EpsilonGreedyBehaviour
 from wallfollow.agent.sarsa import SarsaLambda
 from wallfollow.config import EncoderConfig, load_config
 from wallfollow.env import WallFollowEnv, WallFollowVectorEnv, default_max_episode_steps
@@ -197,23 +198,31 @@ def test_project_sarsa_lambda_trains_through_gymnasium() -> None:
     """The project's own agent, driven by env.reset / env.step only, for a few hundred steps."""
     cfg = load_config("paper")
     env = gym.make(ENV_ID, config=cfg)
-    agent = SarsaLambda(81, 3, cfg.agent.alpha, cfg.agent.gamma, cfg.agent.lam, cfg.agent.trace)
-    policy = agent.policy(0.1)
-    rng = np.random.default_rng(0)
+    agent = SarsaLambda(1, 81, 3, cfg.agent.alpha, cfg.agent.gamma, cfg.agent.lam, cfg.agent.trace)
+    behaviour = EpsilonGreedyBehaviour(1)
+    rngs = [np.random.default_rng(0)]
+    one, eps = np.zeros(1, dtype=np.int64), np.full(1, 0.1)
+
+    def act(state: int) -> int:
+        return int(behaviour.act(agent.q, one, np.array([state]), eps, rngs)[0])
+
     s, _ = env.reset(seed=0)
-    agent.begin_episode()
-    a = policy.act(int(s), rng)
+    agent.begin_episode(one)
+    behaviour.restart(one)
+    a = act(int(s))
     episodes, total = 0, 0.0
     for _ in range(400):
         s2, r, term, trunc, _ = env.step(a)
-        a2 = policy.act(int(s2), rng)
-        agent.update(int(s), a, float(r), int(s2), a2, terminal=term)
+        a2 = act(int(s2))
+        agent.update(one, np.array([s]), np.array([a]), np.array([float(r)]), np.array([s2]), np.array([a2]),
+                     np.array([term]), eps)  # fmt: skip
         total += float(r)
         if term or trunc:
             episodes += 1
             s, _ = env.reset()
-            agent.begin_episode()
-            a = policy.act(int(s), rng)
+            agent.begin_episode(one)
+            behaviour.restart(one)
+            a = act(int(s))
         else:
             s, a = s2, a2
     assert episodes >= 1

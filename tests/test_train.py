@@ -13,12 +13,13 @@ import pytest
 from PIL import Image
 
 import wallfollow.train as train_module
+from wallfollow.agent.behaviour import EpsilonGreedyBehaviour
 from wallfollow.agent.sarsa import SarsaLambda
-from wallfollow.config import Config, apply_overrides, load_config
+from wallfollow.config import AgentConfig, Config, apply_overrides, load_config
 from wallfollow.encoding import HIGH
 from wallfollow.reward import FORWARD
 from wallfollow.rundir import EPISODE_FIELDS, RunDir, load_q
-from wallfollow.task import END_LOST_WALL, END_STALL, END_TIME, WallFollowTask
+from wallfollow.task import END_LOST_WALL, END_STALL, END_TIME, WallFollowTask, WallFollowTasks
 from wallfollow.train import TrainResult, train
 
 ENDS = {END_STALL, END_LOST_WALL, END_TIME}
@@ -76,32 +77,35 @@ class _RecordingAgent(SarsaLambda):
         self.dirty_at_start: list[bool] = []
         self.last_terminal: list[bool] = []
 
-    def update(self, s: int, a: int, r: float, s2: int, a2: int, terminal: bool) -> float:
+    def update(
+        self, learners: Any, s: Any, a: Any, r: Any, s2: Any, a2: Any, terminal: Any, epsilon: Any
+    ) -> Any:
         if self.new_episode:
             self.dirty_at_start.append(bool(self.traces.any()))
             self.last_terminal.append(False)
             self.new_episode = False
-        self.last_terminal[-1] = terminal
-        return super().update(s, a, r, s2, a2, terminal)
+        self.last_terminal[-1] = bool(terminal[0])
+        return super().update(learners, s, a, r, s2, a2, terminal, epsilon)
 
 
 def test_traces_zero_at_each_episode_start_and_terminal_flag(monkeypatch: pytest.MonkeyPatch) -> None:
     """Every episode starts with all traces 0; its last update is terminal exactly for stall / lost wall."""
     agents: list[_RecordingAgent] = []
 
-    def make_agent(cfg: Config, n_states: int) -> SarsaLambda:
-        a = cfg.agent
-        agents.append(_RecordingAgent(n_states, 3, a.alpha, a.gamma, a.lam, a.trace))
+    def make_learner(cfg: AgentConfig, n_learners: int, encoder: Any) -> SarsaLambda:
+        agents.append(
+            _RecordingAgent(n_learners, encoder.n_states, 3, cfg.alpha, cfg.gamma, cfg.lam, cfg.trace)
+        )
         return agents[-1]
 
-    real_reset = WallFollowTask.reset
+    real_reset = WallFollowTasks.reset
 
-    def reset(self: WallFollowTask, rng: np.random.Generator, pose: Any = None) -> int:
+    def reset(self: WallFollowTasks, robots: Any, rngs: Any, poses: Any = None) -> Any:
         agents[-1].new_episode = True
-        return real_reset(self, rng, pose)
+        return real_reset(self, robots, rngs, poses)
 
-    monkeypatch.setattr(train_module, "make_agent", make_agent)
-    monkeypatch.setattr(WallFollowTask, "reset", reset)
+    monkeypatch.setattr(train_module, "make_learner", make_learner)
+    monkeypatch.setattr(WallFollowTasks, "reset", reset)
     result = train(_tiny("stages.0.max_episode_s=3"))
     (agent,) = agents
     assert len(agent.dirty_at_start) == len(result.episodes) == 7
@@ -189,20 +193,15 @@ def test_epsilon_resets_at_stage_start(tmp_path: Path) -> None:
 def test_greedy_stage_never_explores(monkeypatch: pytest.MonkeyPatch) -> None:
     """With ε = 0 the behaviour policy is greedy: every action is an argmax of Q at the time."""
     picks: list[tuple[bool, float]] = []
-    real_policy = SarsaLambda.policy
+    real_act = EpsilonGreedyBehaviour.act
 
-    def policy(self: SarsaLambda, epsilon: float) -> Any:
-        inner = real_policy(self, epsilon)
+    def act(self: EpsilonGreedyBehaviour, q: Any, learners: Any, states: Any, epsilon: Any, rngs: Any) -> Any:
+        out = real_act(self, q, learners, states, epsilon, rngs)
+        for i, s, a, eps in zip(learners, states, out, epsilon, strict=True):
+            picks.append((bool(q[i, s, a] == q[i, s].max()), float(eps)))
+        return out
 
-        class Checked:
-            def act(self, state: int, rng: np.random.Generator) -> int:
-                a = inner.act(state, rng)
-                picks.append((bool(inner.q[state, a] == inner.q[state].max()), epsilon))
-                return a
-
-        return Checked()
-
-    monkeypatch.setattr(SarsaLambda, "policy", policy)
+    monkeypatch.setattr(EpsilonGreedyBehaviour, "act", act)
     train(_tiny("stages.0.episodes=0"))
     assert picks and all(eps == 0.0 for _, eps in picks)
     assert all(is_greedy for is_greedy, _ in picks)

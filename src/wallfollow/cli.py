@@ -9,6 +9,7 @@ the handlers so that ``wallfollow --help`` stays fast.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import sys
@@ -134,13 +135,24 @@ def _add_train(subparsers: Subparsers) -> None:
     p = subparsers.add_parser(
         "train",
         help="train a Sarsa(lambda) wall follower through a config's curriculum into a run directory",
-        description="Train one learner through every stage of a config (the paper's: small room, office). "
-        "Ctrl-C or SIGTERM stops after the current episode with a checkpoint; --resume continues a stopped "
-        "or killed run and ends with the same files as an uninterrupted run.",
+        description="Train a learner through every stage of a config (the paper's: small room, office); "
+        "with --seeds, one learner per seed in lockstep, each into OUT/seed-N/ and each byte-identical to "
+        "training that seed alone. Ctrl-C or SIGTERM stops after the current episode with a checkpoint; "
+        "--resume continues a stopped or killed run (or every seed-N/ of a --seeds run) and ends with the "
+        "same files as an uninterrupted run.",
     )
     p.add_argument("--config", default=None, help="built-in config (paper, robust) or a TOML file")
-    p.add_argument("--seed", type=int, default=None, help="the run's seed (default: the config's)")
-    p.add_argument("--out", type=Path, default=None, help="run directory (default runs/CONFIG-seedN)")
+    seeds = p.add_mutually_exclusive_group()
+    seeds.add_argument("--seed", type=int, default=None, help="the run's seed (default: the config's)")
+    seeds.add_argument(
+        "--seeds", default=None, metavar="SPEC", help="many seeds in lockstep, e.g. 0-99 or 0,3,10-19"
+    )
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="run directory (default runs/CONFIG-seedN or runs/CONFIG-seeds)",
+    )
     p.add_argument(
         "--set",
         action="append",
@@ -156,91 +168,153 @@ def _add_train(subparsers: Subparsers) -> None:
     p.set_defaults(handler=_run_train)
 
 
-def _run_train(args: argparse.Namespace) -> int:
+def parse_seeds(spec: str) -> list[int]:
+    """``0-99`` / ``0,3,10-19`` -> sorted distinct seeds; a bad spec names itself."""
+    seeds: set[int] = set()
+    try:
+        for part in spec.split(","):
+            lo, _, hi = part.strip().partition("-")
+            first, last = int(lo), int(hi) if hi else int(lo)
+            if first < 0 or last < first:
+                raise ValueError
+            seeds.update(range(first, last + 1))
+    except ValueError:
+        raise WallfollowError(f"--seeds: {spec!r} is not a list of seeds like 0-99 or 0,3,10-19") from None
+    return sorted(seeds)
+
+
+@dataclasses.dataclass
+class _Job:
+    """One learner of a ``train`` command: its config, run directory, checkpoint and metadata."""
+
+    run: RunDir
+    cfg: Config
+    resume: Checkpoint | None
+    meta: dict[str, Any]
+
+
+def _train_jobs(args: argparse.Namespace) -> list[_Job]:
     import datetime
     import platform
-    import signal
 
     import numba
     import numpy as np
-    from tqdm import tqdm
 
     from wallfollow.config import apply_overrides, load_config
     from wallfollow.rundir import RunDir
-    from wallfollow.train import EpisodeLog, train
 
-    def now() -> str:
-        return datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
-
-    resume: Checkpoint | None = None
+    now = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
     if args.resume is not None:
-        chosen = {"--config": args.config, "--set": args.set, "--seed": args.seed, "--out": args.out,
-                  "--force": args.force}  # fmt: skip
+        chosen = {"--config": args.config, "--set": args.set, "--seed": args.seed, "--seeds": args.seeds,
+                  "--out": args.out, "--force": args.force}  # fmt: skip
         given = [flag for flag, v in chosen.items() if v not in (None, [], False)]
         if given:
             raise WallfollowError(f"--resume continues the run's own config.toml; drop {', '.join(given)}")
-        run, cfg, resume, meta = _open_resumable(args.resume)
-        total = sum(st.episodes for st in cfg.stages)
-        if resume is not None and resume.episodes_done == total:
-            print(f"{run.path} is already finished ({total} episodes); nothing to resume")
-            return EXIT_OK
-        meta.setdefault("resumed", []).append(now())
+        root = Path(args.resume)
+        many = not (root / "config.toml").exists() and sorted(root.glob("seed-*/config.toml"))
+        jobs = [_Job(*_open_resumable(p.parent)) for p in many] if many else [_Job(*_open_resumable(root))]
+        for job in jobs:
+            job.meta.setdefault("resumed", []).append(now)
+        return jobs
+    base = apply_overrides(load_config(args.config if args.config is not None else "paper"), args.set)
+    seeds = (
+        parse_seeds(args.seeds) if args.seeds is not None else [base.seed if args.seed is None else args.seed]
+    )
+    cfgs = [apply_overrides(base, [f"seed={seed}"]) for seed in seeds]
+    if args.seeds is None:
+        outs = [args.out if args.out is not None else Path("runs") / f"{base.name}-seed{seeds[0]}"]
     else:
-        cfg = load_config(args.config if args.config is not None else "paper")
-        overrides = list(args.set) + ([f"seed={args.seed}"] if args.seed is not None else [])
-        cfg = apply_overrides(cfg, overrides)
+        root = args.out if args.out is not None else Path("runs") / f"{base.name}-seeds"
+        outs = [root / f"seed-{seed}" for seed in seeds]
+        existing = [o for o in outs if o.exists()]
+        if existing and not args.force:  # before any directory is created: refuse as a whole
+            raise WallfollowError("run directory exists; use --force to replace it", str(existing[0]))
+    jobs = []
+    for cfg, out in zip(cfgs, outs, strict=True):
         meta = {
             "wallfollow": __version__, "python": platform.python_version(), "numpy": np.__version__,
-            "numba": numba.__version__, "config": cfg.name, "seed": cfg.seed, "started": now(),
+            "numba": numba.__version__, "config": cfg.name, "seed": cfg.seed, "started": now,
         }  # fmt: skip
-        out = args.out if args.out is not None else Path("runs") / f"{cfg.name}-seed{cfg.seed}"
-        run = RunDir.create(out, force=args.force, cfg=cfg, meta=meta)
-    run.write_meta(meta)
-    total = sum(st.episodes for st in cfg.stages)
+        if len(cfgs) > 1:
+            meta["trained_with_seeds"] = seeds
+        jobs.append(_Job(RunDir.create(out, force=args.force, cfg=cfg, meta=meta), cfg, None, meta))
+    return jobs
+
+
+def _run_train(args: argparse.Namespace) -> int:
+    import datetime
+    import signal
+
+    from tqdm import tqdm
+
+    from wallfollow.train import EpisodeLog, train_many
+
+    jobs = _train_jobs(args)
+    totals = [sum(st.episodes for st in job.cfg.stages) for job in jobs]
+    done = [0 if job.resume is None else job.resume.episodes_done for job in jobs]
+    jobs = [job for job, t, d in zip(jobs, totals, done, strict=True) if d < t]
+    if not jobs:
+        print(f"{args.resume} is already finished; nothing to resume")
+        return EXIT_OK
+    for job in jobs:
+        job.run.write_meta(job.meta)
+    total, initial = sum(totals), sum(done)
     returns: list[float] = []
-    done = 0 if resume is None else resume.episodes_done
     bar_opts: dict[str, Any] = {"unit": "ep", "disable": args.quiet, "file": sys.stderr, "mininterval": 0.5}
     stop_signal: list[int] = []  # the signal that asked to stop, set by the handler, read between episodes
     handlers = {sig: signal.signal(sig, lambda signum, _f: stop_signal.append(signum))
                 for sig in (signal.SIGINT, signal.SIGTERM)}  # fmt: skip
+    states = [0 if job.resume is None else job.resume.states for job in jobs]
     try:
-        with tqdm(total=total, initial=done, **bar_opts) as bar:
+        with tqdm(total=total, initial=initial, **bar_opts) as bar:
             t0 = time.perf_counter()
 
-            def progress(log: EpisodeLog, states: int) -> None:
+            def progress(i: int, log: EpisodeLog, learner_states: int) -> None:
                 returns.append(log.ret)
-                recent = returns[-20:]
-                rate = states / max(time.perf_counter() - t0, 1e-9)
+                states[i] = learner_states
+                recent = returns[-20 * len(jobs) :]
+                rate = sum(states) / max(time.perf_counter() - t0, 1e-9)
                 bar.set_postfix_str(
                     f"{log.stage} states/s={rate:,.0f} return~{sum(recent) / len(recent):.1f}", refresh=False
                 )
                 bar.update(1)
 
-            result = train(cfg, run, progress, stop=lambda: bool(stop_signal), resume=resume)
+            results = train_many(
+                [j.cfg for j in jobs], [j.run for j in jobs], progress, lambda: bool(stop_signal),
+                [j.resume for j in jobs],
+            )  # fmt: skip
     finally:
         for sig, old in handlers.items():
             signal.signal(sig, old)
-    states_per_s = result.states / max(result.wall_s, 1e-9)
-    rtf = result.sim_s / max(result.wall_s, 1e-9)
-    meta.update(
-        episodes=len(result.episodes), states=result.states, wall_s=result.wall_s, sim_s=result.sim_s,
-        states_per_s=states_per_s, realtime_factor=rtf,
-    )  # fmt: skip
-    if result.stopped:
-        run.write_meta(meta)
+    finished = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
+    for job, result in zip(jobs, results, strict=True):
+        job.meta.update(
+            episodes=len(result.episodes), states=result.states, wall_s=result.wall_s, sim_s=result.sim_s,
+            states_per_s=result.states / max(result.wall_s, 1e-9),
+            realtime_factor=result.sim_s / max(result.wall_s, 1e-9),
+        )  # fmt: skip
+        if not result.stopped:
+            job.meta.update(finished=finished)
+        job.run.write_meta(job.meta)
+    if any(r.stopped for r in results):
         name = signal.Signals(stop_signal[0]).name
+        where = jobs[0].run.path if len(jobs) == 1 else jobs[0].run.path.parent
         print(
-            f"wallfollow: stopped by {name} after episode {len(result.episodes)} of {total}, checkpoint "
-            f"saved; continue with: wallfollow train --resume {run.path}",
+            f"wallfollow: stopped by {name} after {sum(len(r.episodes) for r in results)} of {total} "
+            f"episodes, checkpoint saved; continue with: wallfollow train --resume {where}",
             file=sys.stderr,
         )
         return 128 + stop_signal[0]
-    meta.update(finished=now())
-    run.write_meta(meta)
+    wall_s = max(max(r.wall_s for r in results), 1e-9)
+    n_states, sim_s = sum(r.states for r in results), sum(r.sim_s for r in results)
+    many = len(jobs) > 1
+    out = f"{jobs[0].run.path.parent}/seed-*" if many else str(jobs[0].run.path)
     print(
-        f"trained {len(result.episodes)} episodes, {result.states:,} states in {result.wall_s:.1f} s: "
-        f"{states_per_s:,.0f} states/s, {result.sim_s / 3600:.2f} simulated hours, "
-        f"{rtf:,.0f}x real time -> {run.path}"
+        f"trained {sum(len(r.episodes) for r in results)} episodes, {n_states:,} states"
+        f"{f' by {len(jobs)} learners' if many else ''} in {wall_s:.1f} s: "
+        f"{n_states / wall_s:,.0f} states/s, {sim_s / 3600:.2f} simulated hours, "
+        f"{sim_s / len(jobs) / wall_s:,.0f}x real time"
+        f"{' per learner' if many else ''} -> {out}"
     )
     return EXIT_OK
 

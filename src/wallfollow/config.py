@@ -78,15 +78,26 @@ class RewardConfig:
     left_region: float = -1.0  # reward region was GOOD and is not now
 
 
+ALGORITHMS = (
+    "sarsa_lambda",  # the paper's
+    "true_online_sarsa",
+    "q_learning",
+    "watkins_q",
+    "expected_sarsa",
+    "hand_written",  # a fixed rule on the same states, not learning: the reference line
+)
+TRACE_KINDS = ("replacing", "accumulating", "dutch")
+
+
 @dataclass(frozen=True)
 class AgentConfig:
-    """Tabular Sarsa(lambda): Table I of the paper."""
+    """The learner; the defaults are the paper's tabular Sarsa(lambda) with Table I's values."""
 
-    algorithm: str = "sarsa_lambda"
+    algorithm: str = "sarsa_lambda"  # one of ALGORITHMS
     alpha: float = 0.1
     gamma: float = 0.1
-    lam: float = 0.9
-    trace: str = "replacing"  # "replacing" or "accumulating"
+    lam: float = 0.9  # ignored by the one-step q_learning and expected_sarsa
+    trace: str = "replacing"  # one of TRACE_KINDS; sarsa_lambda and watkins_q only
     epsilon_decay: float = 0.999  # epsilon is multiplied by this at the end of every episode
 
 
@@ -154,11 +165,17 @@ def _check(ok: bool, key: str, message: str) -> None:
 def validate(cfg: Config) -> Config:
     """Raise WallfollowError naming the key of the first out-of-range value; return ``cfg``."""
     a, e, enc = cfg.agent, cfg.episode, cfg.encoder
-    _check(a.algorithm in ("sarsa_lambda",), "agent.algorithm", f"unknown algorithm {a.algorithm!r}")
+    known = ", ".join(ALGORITHMS)
+    _check(a.algorithm in ALGORITHMS, "agent.algorithm", f"must be one of {known}, got {a.algorithm!r}")
+    _check(
+        a.algorithm != "hand_written" or (len(enc.region_bounds_deg) == 5 and enc.reward_region == 4),
+        "agent.algorithm",
+        "hand_written is a rule for the paper's four regions, R4 the reward region; pick another algorithm",
+    )
     _check(0 < a.alpha <= 1, "agent.alpha", f"must be in (0, 1], got {a.alpha}")
     _check(0 <= a.gamma <= 1, "agent.gamma", f"must be in [0, 1], got {a.gamma}")
     _check(0 <= a.lam <= 1, "agent.lam", f"must be in [0, 1], got {a.lam}")
-    _check(a.trace in ("replacing", "accumulating"), "agent.trace", "must be 'replacing' or 'accumulating'")
+    _check(a.trace in TRACE_KINDS, "agent.trace", f"must be one of {', '.join(TRACE_KINDS)}, got {a.trace!r}")
     _check(0 < a.epsilon_decay <= 1, "agent.epsilon_decay", f"must be in (0, 1], got {a.epsilon_decay}")
     _check(e.cycle_s > 0, "episode.cycle_s", f"must be positive, got {e.cycle_s}")
     _check(e.cycles_per_state >= 1, "episode.cycles_per_state", f"must be >= 1, got {e.cycles_per_state}")

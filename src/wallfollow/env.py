@@ -16,12 +16,11 @@ from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
 from wallfollow.config import Config, EncoderConfig, load_config
-from wallfollow.encoding import GOOD, HIGH, StateEncoder
+from wallfollow.encoding import StateEncoder
 from wallfollow.errors import WallfollowError
 from wallfollow.render import FrameRenderer, RGBArray
-from wallfollow.reward import reward_table
 from wallfollow.sim.starts import StartSampler
-from wallfollow.task import WallFollowTask, action_commands, make_world
+from wallfollow.task import END_TIME, ENDS, RUNNING, WallFollowTask, WallFollowTasks
 
 OBSERVATIONS = ("state", "scan")
 RENDER_FPS = 4  # one state lasts 0.25 s: real time
@@ -300,44 +299,32 @@ class WallFollowVectorEnv(VectorEnv[Any, Any, Any]):
         self.num_envs = n = int(num_envs)
         self.world_name = world if world is not None else cfg.stages[0].world
         self.observation = observation
-        # One single-robot task supplies the map, encoder and starts exactly as the single env builds them.
-        proto = WallFollowTask(cfg, self.world_name, _NO_CAP_S)
-        self.world = make_world(cfg, proto.map, n)
-        self.encoder: StateEncoder = proto.encoder
-        self.regions = proto.regions
-        self.starts: StartSampler = proto.starts
+        # The same rules as the single env: N robots of one WallFollowTasks (its own cap out of reach).
+        self.tasks = WallFollowTasks(cfg, self.world_name, _NO_CAP_S, n)
+        self.world = self.tasks.world
+        self.encoder: StateEncoder = self.tasks.encoder
+        self.regions = self.tasks.regions
+        self.starts: StartSampler = self.tasks.starts
         if max_episode_steps is None:
             cap_s = max_episode_s if max_episode_s is not None else cfg.stages[0].max_episode_s
             max_episode_steps = max(1, round(cap_s / cfg.state_s))
         self.max_episode_steps = int(max_episode_steps)
-        self._commands = action_commands(cfg)
-        self._rewards = reward_table(cfg.reward, self.encoder)
-        self._stall_reward = cfg.reward.stall
-        self._lost_states = proto.lost_states
         self.single_observation_space = _observation_space(observation, cfg, self.encoder.n_states)
         self.single_action_space = spaces.Discrete(3)
         self.observation_space = batch_space(self.single_observation_space, n)
         self.action_space = batch_space(self.single_action_space, n)
         self.render_mode = None
         self._rngs = [np.random.default_rng() for _ in range(n)]
-        self.states = np.zeros(n, dtype=np.int64)
-        self.steps = np.zeros(n, dtype=np.int64)
-        self._was_good = np.zeros(n, dtype=np.bool_)
-        self._high_run = np.zeros(n, dtype=np.int64)
         self._needs_reset = np.zeros(n, dtype=np.bool_)
 
-    def _reset_robots(self, idx: NDArray[np.int64]) -> None:
-        for i in idx.tolist():
-            self.world.set_poses(self.starts.sample(self._rngs[i], 1)[0], i)
-        classes = self.world.classify(self.regions)[idx]
-        self.states[idx] = self.encoder.encode(classes)
-        self.steps[idx] = 0
-        self._was_good[idx] = self.encoder.reward_classes[self.states[idx]] == GOOD
-        self._high_run[idx] = 0
+    @property
+    def states(self) -> NDArray[np.int64]:
+        """Each sub-env's current state (a copy)."""
+        return self.tasks.states.copy()
 
     def _obs(self) -> NDArray[Any]:
         if self.observation == "state":
-            return self.states.copy()
+            return self.states
         scans = np.clip(self.world.scan(), 0.0, self.cfg.laser.max_range_m)
         return scans.astype(np.float32)
 
@@ -357,7 +344,7 @@ class WallFollowVectorEnv(VectorEnv[Any, Any, Any]):
         for i, s in enumerate(seeds):
             if s is not None:  # else the sub-env's generator continues, as a single env's does
                 self._rngs[i], _ = gym.utils.seeding.np_random(s)
-        self._reset_robots(np.arange(self.num_envs))
+        self.tasks.reset(np.arange(self.num_envs, dtype=np.int64), self._rngs)
         self._needs_reset[:] = False
         return self._obs(), self._info(np.full(self.num_envs, "", dtype=object))
 
@@ -372,28 +359,19 @@ class WallFollowVectorEnv(VectorEnv[Any, Any, Any]):
         if ((a < 0) | (a > 2)).any():
             raise WallfollowError(f"actions must be 0, 1 or 2, got {a.tolist()}")
         resetting = self._needs_reset.copy()
-        stalled, classes = self.world.step_classify(
-            self.world.prepare_commands(self._commands[a]), self.cfg.episode.cycles_per_state, self.regions
-        )
-        s2 = self.encoder.encode(classes)
-        rewards = np.where(stalled, self._stall_reward, self._rewards[s2, a, self._was_good.astype(np.int64)])
-        rc = self.encoder.reward_classes[s2]
-        self._was_good = rc == GOOD
-        self._high_run = np.where(rc == HIGH, self._high_run + 1, 0)
-        self.steps += 1
-        self.states = s2
-        lost = ~stalled & (self._high_run >= self._lost_states)
-        terminated = stalled | lost
-        truncated = self.steps >= self.max_episode_steps  # as TimeLimit: may come with terminated
-        ends = np.where(
-            stalled, "stall", np.where(lost, "lost_wall", np.where(truncated, "time", ""))
-        ).astype(object)
-        if resetting.any():  # next-step autoreset: these robots' moves are discarded
-            idx = np.flatnonzero(resetting)
-            self._reset_robots(idx)
-            rewards[idx] = 0.0
-            terminated[idx] = False
-            truncated[idx] = False
-            ends[idx] = ""
+        moving = np.flatnonzero(~resetting)
+        rewards = np.zeros(self.num_envs)
+        terminated = np.zeros(self.num_envs, dtype=np.bool_)
+        truncated = np.zeros(self.num_envs, dtype=np.bool_)
+        ends = np.full(self.num_envs, "", dtype=object)
+        if moving.size:
+            out = self.tasks.step(moving, a[moving], self._rngs)
+            rewards[moving] = out.rewards
+            terminated[moving] = out.terminated
+            truncated[moving] = self.tasks.steps[moving] >= self.max_episode_steps  # as TimeLimit
+            ends[moving] = np.array(ENDS, dtype=object)[out.ends]
+            ends[moving[(out.ends == RUNNING) & truncated[moving]]] = END_TIME
+        if resetting.any():  # next-step autoreset: these robots' actions are ignored
+            self.tasks.reset(np.flatnonzero(resetting), self._rngs)
         self._needs_reset = terminated | truncated
-        return self._obs(), rewards.astype(np.float64), terminated, truncated, self._info(ends)
+        return self._obs(), rewards, terminated, truncated, self._info(ends)

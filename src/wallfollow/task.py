@@ -1,13 +1,21 @@
-"""One robot's wall-following problem: the paper's encoder, reward and episode rules on a simulated world."""
+"""The wall-following problem: the paper's encoder, reward and episode rules on a simulated world.
+
+``WallFollowTasks`` holds N robots on one map, each in its own episode, and applies the rules to any
+subset of them in array operations: training many seeds in lockstep, the vector env and batched
+evaluation all use it. ``WallFollowTask`` is one robot of it with a scalar interface, for the single
+Gymnasium env, the viewer and hand-driven tests: the rules exist once.
+"""
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
+from wallfollow import _kernels
 from wallfollow.config import Config
 from wallfollow.encoding import GOOD, HIGH, StateEncoder
 from wallfollow.reward import reward_table
@@ -15,14 +23,18 @@ from wallfollow.sim.laser import LaserSpec
 from wallfollow.sim.maps import LoadedMap, load_map
 from wallfollow.sim.robot import RobotModel
 from wallfollow.sim.starts import StartSampler
-from wallfollow.sim.world import World
+from wallfollow.sim.world import Commands, World
 
 END_STALL, END_LOST_WALL, END_TIME = "stall", "lost_wall", "time"
+ENDS = ("", END_STALL, END_LOST_WALL, END_TIME)  # indexed by the end codes below
+RUNNING, STALL, LOST_WALL, TIME = 0, 1, 2, 3
+
+IndexArray = NDArray[np.int64]
 
 
 @dataclass(frozen=True, slots=True)
 class Step:
-    """What one state transition returns."""
+    """What one state transition of one robot returns."""
 
     state: int
     reward: float
@@ -30,6 +42,23 @@ class Step:
     truncated: bool  # time cap: bootstrap from the next state
     end: str  # "" while the episode runs, else END_STALL, END_LOST_WALL or END_TIME
     stalled: bool
+
+
+@dataclass(frozen=True, slots=True)
+class Steps:
+    """What one state transition of k robots returns, row j for the j-th robot stepped."""
+
+    states: NDArray[np.int64]
+    rewards: NDArray[np.float64]
+    ends: NDArray[np.int8]  # RUNNING, STALL, LOST_WALL or TIME
+    terminated: NDArray[np.bool_]  # stall or wall lost: no bootstrapping
+    n_done: int = 0  # how many episodes ended
+
+    @property
+    def done(self) -> NDArray[np.bool_]:
+        """The episode ended (terminated or truncated at the time cap)."""
+        out: NDArray[np.bool_] = self.ends != RUNNING
+        return out
 
 
 def action_commands(cfg: Config) -> NDArray[np.float64]:
@@ -51,8 +80,9 @@ def make_world(cfg: Config, loaded: LoadedMap, n_robots: int = 1) -> World:
     return World(loaded.grid, n_robots, robot, laser, loaded.collisions, cfg.episode.cycle_s)
 
 
-class WallFollowTask:
-    """Follow the wall on the left at delta_w = 0.75 m (Hoare's task).
+class WallFollowTasks:
+    """N robots following the wall on their left at delta_w = 0.75 m (Hoare's task), each in its own
+    episode.
 
     ## Action Space
     Discrete(3): 0 forward, 1 turn left, 2 turn right (turns keep a small forward speed), each held for
@@ -75,13 +105,18 @@ class WallFollowTask:
     for ``lost_wall_s`` ("wandering away from the wall"); truncated at ``max_episode_s``.
 
     ## Arguments
-    cfg: the run's config; world: built-in world name or Stage world path; max_episode_s: time cap [s].
+    cfg: the run's config; world: built-in world name or Stage world path; max_episode_s: time cap [s];
+    n_robots: how many independent robots (they do not see or hit each other).
+
+    Robots are addressed by index arrays (int64); every random draw of robot i (its start pose, its laser
+    noise) comes from ``rngs[i]``, so a robot's episode does not depend on which others step with it.
     """
 
-    def __init__(self, cfg: Config, world: str, max_episode_s: float) -> None:
+    def __init__(self, cfg: Config, world: str, max_episode_s: float, n_robots: int = 1) -> None:
         self.cfg = cfg
         self.map = load_map(world, cfg.stage4_obstacle_return)
-        self.world = make_world(cfg, self.map)
+        self.world = make_world(cfg, self.map, n_robots)
+        self.n_robots = n_robots
         self.encoder = StateEncoder(cfg.encoder)
         self.regions = self.encoder.regions
         self.starts = StartSampler(
@@ -89,24 +124,102 @@ class WallFollowTask:
         )
         _ = self.starts.candidates  # fail now, naming the world, if it has no start pose
         self.n_actions = 3
-        self.commands = [self.world.prepare_commands(row[None, :]) for row in action_commands(cfg)]
-        self._rewards = reward_table(cfg.reward, self.encoder).tolist()
-        self._stall_reward = cfg.reward.stall
-        # Plain lists of the encoder's tables: one robot's step indexes them faster than numpy arrays.
-        self._reward_class = self.encoder.reward_classes.tolist()
-        self._powers = [3**i for i in range(self.encoder.n_regions)]
+        self.commands = self.world.prepare_commands(np.zeros((n_robots, 2))).array  # every robot's
+        self._table = self.world.robot.clip(action_commands(cfg))
+        self.rewards = reward_table(cfg.reward, self.encoder)  # [state, action, was_good]
+        self.stall_reward = cfg.reward.stall
         self.cycles = cfg.episode.cycles_per_state
         self.state_s = cfg.state_s
         self.max_states = max(1, round(max_episode_s / self.state_s))
         self.lost_states = max(1, math.ceil(cfg.episode.lost_wall_s / self.state_s - 1e-9))
-        self._rng: np.random.Generator | None = None
-        self.state = 0
-        self.steps = 0
-        self.distance_m = 0.0
-        self._was_good = False
-        self._high_run = 0
-        self._xy = (0.0, 0.0)
+        self._noisy = cfg.laser.noise_std_m > 0
+        self.states = np.zeros(n_robots, dtype=np.int64)
+        self.steps = np.zeros(n_robots, dtype=np.int64)
+        self.distance_m = np.zeros(n_robots)
+        self.was_good = np.zeros(n_robots, dtype=np.bool_)
+        self.high_run = np.zeros(n_robots, dtype=np.int64)  # HIGH readings in a row, counted per step
+        self._xy = np.zeros((n_robots, 2))
         self._poses = self.world.poses_view
+        self._powers = 3 ** np.arange(self.encoder.n_regions, dtype=np.int64)
+        self._noisy_classes = np.zeros((n_robots, self.encoder.n_regions), dtype=np.int8)
+
+    def _sense(self, robots: IndexArray, rngs: Sequence[np.random.Generator]) -> NDArray[np.int64]:
+        if self._noisy:
+            scans = self.world.scan([rngs[i] for i in robots.tolist()], robots)
+            return self.encoder.encode(self.regions.classify_ranges(scans, self.world.laser.bearings_deg))
+        return self.encoder.encode(self.world.classify(self.regions, robots)[robots])
+
+    def reset(
+        self,
+        robots: IndexArray,
+        rngs: Sequence[np.random.Generator],
+        poses: NDArray[np.float64] | None = None,
+    ) -> NDArray[np.int64]:
+        """Start episodes of ``robots`` at ``poses`` (k, 3) or at start poses drawn from each one's
+        generator; returns their first states."""
+        if poses is None:
+            poses = np.stack([self.starts.sample(rngs[i], 1)[0] for i in robots.tolist()])
+        self.world.set_poses(np.asarray(poses, dtype=np.float64).reshape(-1, 3), robots)
+        s = self._sense(robots, rngs)
+        self.states[robots] = s
+        self.steps[robots] = 0
+        self.distance_m[robots] = 0.0
+        self.was_good[robots] = self.encoder.reward_classes[s] == GOOD
+        self.high_run[robots] = 0
+        self._xy[robots] = self._poses[robots, :2]
+        return s
+
+    def step(
+        self, robots: IndexArray, actions: NDArray[np.int64], rngs: Sequence[np.random.Generator]
+    ) -> Steps:
+        """Hold each robot's action for one state (5 cycles), then sense, reward and check the end.
+
+        ``robots`` are distinct indices in increasing order; ``actions[j]`` is robot ``robots[j]``'s.
+        """
+        every = robots.size == self.n_robots  # all robots, in order: views instead of gathers
+        cmd = self.commands
+        if self._noisy:  # all robots move (the others with zero commands), each scans with its own noise
+            cmd.fill(0.0)
+            cmd[robots] = self._table[actions]
+            stalled = self.world.step(Commands(cmd), self.cycles)
+            scans = self.world.scan([rngs[i] for i in robots.tolist()], robots)
+            classes = self._noisy_classes
+            classes[robots] = self.regions.classify_ranges(scans, self.world.laser.bearings_deg)
+        else:
+            cmd[slice(None) if every else robots] = self._table[actions]
+            stalled, classes = self.world.step_classify(
+                Commands(cmd), self.cycles, self.regions, copy=False, robots=None if every else robots
+            )
+        k = robots.size
+        states, rewards = np.empty(k, dtype=np.int64), np.empty(k)
+        ends, terminated = np.empty(k, dtype=np.int8), np.empty(k, dtype=np.bool_)
+        n_done = _kernels.task_rules(
+            robots, classes, stalled, actions, self._powers, self.encoder.reward_classes, self.rewards,
+            self.stall_reward, GOOD, HIGH, self.lost_states, self.max_states, self._poses, self.was_good,
+            self.high_run, self.steps, self.states, self._xy, self.distance_m, states, rewards, ends,
+            terminated,
+        )  # fmt: skip
+        out = Steps(states, rewards, ends, terminated, int(n_done))
+        return out
+
+
+class WallFollowTask:
+    """One robot of ``WallFollowTasks`` with a scalar interface (same rules, same numbers)."""
+
+    def __init__(self, cfg: Config, world: str, max_episode_s: float) -> None:
+        self.tasks = WallFollowTasks(cfg, world, max_episode_s, 1)
+        self.cfg = cfg
+        self.map = self.tasks.map
+        self.world = self.tasks.world
+        self.encoder = self.tasks.encoder
+        self.regions = self.tasks.regions
+        self.starts = self.tasks.starts
+        self.n_actions = 3
+        self.state_s = self.tasks.state_s
+        self.max_states = self.tasks.max_states
+        self.lost_states = self.tasks.lost_states
+        self._one = np.zeros(1, dtype=np.int64)
+        self._rngs: list[np.random.Generator] = [np.random.default_rng(0)]
 
     @property
     def pose(self) -> NDArray[np.float64]:
@@ -115,50 +228,33 @@ class WallFollowTask:
         return pose
 
     @property
+    def state(self) -> int:
+        return int(self.tasks.states[0])
+
+    @property
+    def steps(self) -> int:
+        return int(self.tasks.steps[0])
+
+    @property
     def sim_s(self) -> float:
         """Simulated time [s] since reset."""
         return self.steps * self.state_s
 
-    def _encode(self, classes: NDArray[np.int8]) -> int:
-        return sum(c * p for c, p in zip(classes[0].tolist(), self._powers, strict=True))
+    @property
+    def distance_m(self) -> float:
+        return float(self.tasks.distance_m[0])
 
     def reset(self, rng: np.random.Generator, pose: NDArray[np.float64] | None = None) -> int:
         """Start an episode at ``pose`` or at a sampled start pose; returns the first state."""
-        self._rng = rng
-        start = self.starts.sample(rng, 1)[0] if pose is None else np.asarray(pose, dtype=np.float64)
-        self.world.set_poses(start[None, :])
-        if self.cfg.laser.noise_std_m > 0:
-            classes = self.regions.classify_ranges(self.world.scan(rng), self.world.laser.bearings_deg)
-        else:
-            classes = self.world.classify(self.regions)
-        self.state = self._encode(classes)
-        self.steps = 0
-        self.distance_m = 0.0
-        self._was_good = self._reward_class[self.state] == GOOD
-        self._high_run = 0  # HIGH readings counted per step: lost after lost_wall_s of steps
-        self._xy = (float(start[0]), float(start[1]))
-        return self.state
+        self._rngs[0] = rng
+        poses = None if pose is None else np.asarray(pose, dtype=np.float64).reshape(1, 3)
+        return int(self.tasks.reset(self._one, self._rngs, poses)[0])
 
     def step(self, action: int) -> Step:
         """Hold ``action`` for one state (5 cycles), then sense, reward and check the episode's end."""
-        stalled_arr, classes = self.world.step_classify(
-            self.commands[action], self.cycles, self.regions, self._rng, copy=False
-        )
-        stalled = bool(stalled_arr[0])
-        s2 = self._encode(classes)
-        r = self._stall_reward if stalled else self._rewards[s2][action][int(self._was_good)]
-        rc = self._reward_class[s2]
-        self._was_good = rc == GOOD
-        self._high_run = self._high_run + 1 if rc == HIGH else 0
-        self.steps += 1
-        x, y = self._poses[0, :2].tolist()
-        self.distance_m += math.hypot(x - self._xy[0], y - self._xy[1])
-        self._xy = (x, y)
-        self.state = s2
-        if stalled:
-            return Step(s2, r, True, False, END_STALL, True)
-        if self._high_run >= self.lost_states:
-            return Step(s2, r, True, False, END_LOST_WALL, False)
-        if self.steps >= self.max_states:
-            return Step(s2, r, False, True, END_TIME, False)
-        return Step(s2, r, False, False, "", False)
+        out = self.tasks.step(self._one, np.array([action], dtype=np.int64), self._rngs)
+        end = int(out.ends[0])
+        return Step(
+            int(out.states[0]), float(out.rewards[0]), end in (STALL, LOST_WALL), end == TIME, ENDS[end],
+            end == STALL,
+        )  # fmt: skip

@@ -1,4 +1,5 @@
-"""Training: the paper's curriculum of stages, one Sarsa(lambda) learner carried through all of them.
+"""Training: the paper's curriculum of stages, one learner carried through all of them; many learners
+(seeds) in lockstep, one robot each, byte-identical to training each alone.
 
 Crash safety: a run is checkpointed at episode boundaries only (``checkpoint.py``), where the traces are
 zero and the next episode resets the task, so Q, the visit counts, the run's single Generator and the
@@ -11,19 +12,22 @@ end; a SIGKILL loses at most the episodes since the last one.
 
 from __future__ import annotations
 
-import itertools
-from collections.abc import Callable, Iterator
+import dataclasses
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from wallfollow.agent.sarsa import SarsaLambda
+from wallfollow.agent.algorithms import make_learner
+from wallfollow.agent.base import Learner
+from wallfollow.agent.behaviour import EpsilonGreedyBehaviour
 from wallfollow.checkpoint import Checkpoint, Checkpointer
 from wallfollow.config import Config
+from wallfollow.errors import WallfollowError
 from wallfollow.rundir import RunDir
-from wallfollow.task import WallFollowTask
+from wallfollow.task import ENDS, WallFollowTasks
 
 
 @dataclass(frozen=True)
@@ -78,40 +82,7 @@ class TrainResult:
 
 
 Progress = Callable[[EpisodeLog, int], None]  # (the episode just finished, states so far)
-
-
-def run_episode(
-    task: WallFollowTask,
-    agent: SarsaLambda,
-    epsilon: float,
-    rng: np.random.Generator,
-    stage: str,
-    episode: int,
-) -> EpisodeLog:
-    """One episode of Sarsa(lambda) from a sampled start pose."""
-    s = task.reset(rng)
-    start = task.pose
-    agent.begin_episode()  # traces <- 0
-    policy = agent.policy(epsilon)
-    a = policy.act(s, rng)
-    ret = 0.0
-    while True:
-        step = task.step(a)
-        a2 = policy.act(step.state, rng)
-        agent.update(s, a, step.reward, step.state, a2, terminal=step.terminated)
-        ret += step.reward
-        if step.terminated or step.truncated:
-            break
-        s, a = step.state, a2  # easy to overlook
-    return EpisodeLog(
-        stage, episode, float(start[0]), float(start[1]), float(start[2]), task.steps, task.sim_s, ret,
-        task.distance_m, step.end, epsilon,
-    )  # fmt: skip
-
-
-def make_agent(cfg: Config, n_states: int) -> SarsaLambda:
-    a = cfg.agent
-    return SarsaLambda(n_states, 3, a.alpha, a.gamma, a.lam, a.trace)
+ManyProgress = Callable[[int, EpisodeLog, int], None]  # (learner, its episode just finished, its states)
 
 
 def schedule(cfg: Config) -> Iterator[tuple[int, int, float]]:
@@ -135,47 +106,142 @@ def train(
     """Run every stage of ``cfg`` in order, Q carried over; snapshot Q every ``snapshot_every`` episodes.
 
     ``resume`` continues from a checkpoint of this config; ``stop`` is asked after every episode and, when
-    it says so, training checkpoints and returns early (``result.stopped``).
+    it says so, training checkpoints and returns early (``result.stopped``). This is ``train_many`` with
+    one learner.
     """
-    rng = np.random.default_rng(cfg.seed)
-    tasks = [WallFollowTask(cfg, st.world, st.max_episode_s) for st in cfg.stages]  # load every map first
-    agent = make_agent(cfg, tasks[0].encoder.n_states)
-    result = TrainResult(agent.q, agent.visits)
-    saver = Checkpointer(cfg, run, 0.0 if resume is None else resume.wall_s)
-    if resume is not None:
-        _restore(resume, agent, rng, result)
-    else:
-        saver.save(agent.q, agent.visits, rng, [], 0)  # a run directory always has a checkpoint
-    total = sum(st.episodes for st in cfg.stages)
-    for i, episode, epsilon in itertools.islice(schedule(cfg), len(result.episodes), None):
-        log = run_episode(tasks[i], agent, epsilon, rng, cfg.stages[i].name, episode)
-        result.episodes.append(log)
-        result.states += log.steps
-        snapshot = episode % cfg.snapshot_every == 0 or episode == total
+    one = None if progress is None else (lambda _i, log, states: progress(log, states))
+    return train_many([cfg], [run], one, stop, [resume])[0]
+
+
+def train_many(
+    cfgs: Sequence[Config],
+    runs: Sequence[RunDir | None] | None = None,
+    progress: ManyProgress | None = None,
+    stop: Callable[[], bool] | None = None,
+    resumes: Sequence[Checkpoint | None] | None = None,
+) -> list[TrainResult]:
+    """Train one learner per config in lockstep: configs that differ only in ``seed``, one robot each in
+    every stage's world, one kernel call per stage and state. Learner i draws only from its own
+    Generator and updates only its own table, so its run is byte-identical to ``train(cfgs[i])``.
+
+    On a stop request every learner finishes its current episode, checkpoints and returns.
+    """
+    cfg = _common(cfgs)
+    n = len(cfgs)
+    runs = list(runs) if runs is not None else [None] * n
+    resumes = list(resumes) if resumes is not None else [None] * n
+    plan = list(schedule(cfg))  # the same curriculum for every learner
+    tasks = [WallFollowTasks(cfg, st.world, st.max_episode_s, n) for st in cfg.stages]  # every map first
+    agent = make_learner(cfg.agent, n, tasks[0].encoder)
+    behaviour = EpsilonGreedyBehaviour(n)
+    rngs = [np.random.default_rng(c.seed) for c in cfgs]
+    results = [TrainResult(agent.q[i], agent.visits[i]) for i in range(n)]
+    savers = [
+        Checkpointer(c, r, 0.0 if ck is None else ck.wall_s)
+        for c, r, ck in zip(cfgs, runs, resumes, strict=True)
+    ]
+    for i, ck in enumerate(resumes):
+        if ck is not None:
+            _restore(ck, agent, i, rngs[i], results[i])
+        else:
+            savers[i].save(agent.q[i], agent.visits[i], rngs[i], [], 0)  # a run always has a checkpoint
+    s, a = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)  # state and next action
+    stage, eps, ret = np.full(n, -1, dtype=np.int64), np.zeros(n), np.zeros(n)  # stage -1: finished
+    starts = np.zeros((n, 3))
+    stopping = False
+
+    def begin(learners: list[int]) -> None:  # start each learner's next episode, grouped by stage
+        for i in learners:
+            stage[i], _, eps[i] = plan[len(results[i].episodes)]
+        for k, task in enumerate(tasks):
+            idx = np.array([i for i in learners if stage[i] == k], dtype=np.int64)
+            if idx.size:
+                s[idx] = task.reset(idx, rngs)
+                starts[idx] = task.world.poses_view[idx]
+                agent.begin_episode(idx)  # traces <- 0
+                behaviour.restart(idx)
+                a[idx] = behaviour.act(agent.q, idx, s[idx], eps[idx], rngs)
+                ret[idx] = 0.0
+
+    def finish(i: int, task: WallFollowTasks, end: int) -> bool:  # log, snapshot, checkpoint; go on?
+        r = results[i]
+        k, episode, epsilon = plan[len(r.episodes)]
+        x, y, theta = starts[i].tolist()
+        steps = int(task.steps[i])
+        log = EpisodeLog(cfg.stages[k].name, episode, x, y, theta, steps, steps * task.state_s, float(ret[i]),
+                         float(task.distance_m[i]), ENDS[end], epsilon)  # fmt: skip
+        r.episodes.append(log)
+        r.states += log.steps
+        snapshot = episode % cfg.snapshot_every == 0 or episode == len(plan)
         if snapshot:
-            _snapshot(result, agent, episode, run)
+            _snapshot(r, agent, i, episode, runs[i])
         if progress is not None:
-            progress(log, result.states)
-        result.stopped = stop is not None and stop() and episode < total
-        if snapshot or result.stopped or saver.due():
-            saver.save(agent.q, agent.visits, rng, [e.row() for e in result.episodes], result.states)
-        if result.stopped:
-            break
-    if total == 0:
-        _snapshot(result, agent, 0, run)
-    result.wall_s = saver.wall_s()
-    return result
+            progress(i, log, r.states)
+        r.stopped = (stopping or (stop is not None and stop())) and episode < len(plan)
+        if snapshot or r.stopped or savers[i].due():
+            savers[i].save(agent.q[i], agent.visits[i], rngs[i], [e.row() for e in r.episodes], r.states)
+        return not r.stopped and episode < len(plan)
+
+    begin([i for i in range(n) if len(results[i].episodes) < len(plan)])
+    groups = _groups(stage, len(tasks))  # learners by stage (sel: a view when all); changes at episode ends
+    while groups:
+        for k, idx, sel in groups:
+            task = tasks[k]
+            out = task.step(idx, a[sel], rngs)
+            a2 = behaviour.act(agent.q, idx, out.states, eps[sel], rngs)
+            agent.update(idx, s[sel], a[sel], out.rewards, out.states, a2, out.terminated, eps[sel])
+            ret[sel] += out.rewards
+            s[sel], a[sel] = out.states, a2  # easy to overlook
+            if out.n_done:
+                more = []
+                for j in np.flatnonzero(out.ends).tolist():
+                    i = int(idx[j])
+                    stage[i] = -1
+                    if finish(i, task, int(out.ends[j])):
+                        more.append(i)
+                    stopping = stopping or results[i].stopped
+                begin(more)
+                groups = _groups(stage, len(tasks))
+    for i, r in enumerate(results):
+        if not plan:
+            _snapshot(r, agent, i, 0, runs[i])
+        r.wall_s = savers[i].wall_s()
+    return results
 
 
-def _restore(ck: Checkpoint, agent: SarsaLambda, rng: np.random.Generator, result: TrainResult) -> None:
-    agent.q[...] = ck.q
-    agent.visits[...] = ck.visits
+def _groups(stage: NDArray[np.int64], n_stages: int) -> list[tuple[int, NDArray[np.int64], Any]]:
+    """(stage, learner indices, index for per-learner arrays) of every stage that has learners."""
+    first = int(stage[0])
+    if first >= 0 and (stage == first).all():
+        return [(first, np.arange(stage.size, dtype=np.int64), slice(None))]
+    out = []
+    for k in range(n_stages):
+        idx = np.flatnonzero(stage == k)
+        if idx.size:
+            out.append((k, idx, idx))
+    return out
+
+
+def _common(cfgs: Sequence[Config]) -> Config:
+    """The config all learners share; they may differ only in their seeds."""
+    if not cfgs:
+        raise WallfollowError("train_many needs at least one config")
+    base = dataclasses.replace(cfgs[0], seed=0)
+    for c in cfgs[1:]:
+        if dataclasses.replace(c, seed=0) != base:
+            raise WallfollowError("learners trained together must share their config except for the seed")
+    return cfgs[0]
+
+
+def _restore(ck: Checkpoint, agent: Learner, i: int, rng: np.random.Generator, result: TrainResult) -> None:
+    agent.q[i] = ck.q
+    agent.visits[i] = ck.visits
     rng.bit_generator.state = ck.rng_state
     result.episodes = [EpisodeLog.from_row(r) for r in ck.rows()]
     result.states = ck.states
 
 
-def _snapshot(result: TrainResult, agent: SarsaLambda, episode: int, run: RunDir | None) -> None:
-    result.snapshots[episode] = agent.q.copy()
+def _snapshot(result: TrainResult, agent: Learner, i: int, episode: int, run: RunDir | None) -> None:
+    result.snapshots[episode] = agent.q[i].copy()
     if run is not None:
-        run.write_q(episode, agent.q, agent.visits)
+        run.write_q(episode, agent.q[i], agent.visits[i])

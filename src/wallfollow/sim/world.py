@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 from numpy.typing import NDArray
 
+from wallfollow import _kernels
 from wallfollow.errors import WallfollowError
-from wallfollow.sim import _kernels
 from wallfollow.sim.grid import OccupancyGrid
 from wallfollow.sim.laser import LaserSpec, RangeRegions
 from wallfollow.sim.robot import RobotModel
@@ -14,6 +16,7 @@ from wallfollow.sim.robot import RobotModel
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 ClassArray = NDArray[np.int8]
+IndexArray = NDArray[np.int64]
 
 CYCLE_S = 0.05  # one control cycle [s]: Player's 20 Hz robot.Read()
 
@@ -74,6 +77,7 @@ class World:
         self._beam_sin = self.laser.beam_sin
         self._max_range_m = float(self.laser.max_range_m)
         self._noisy = self.laser.noise_std_m > 0
+        self._all = np.arange(n_robots, dtype=np.int64)
         # Kernel arguments in the groups every kernel takes them: map, body, laser beams.
         self._map = (self._free, self._res, self._ox, self._oy)
         self._body = (self._footprint, self._radius_m, self.max_substep_m, self.collisions)
@@ -100,7 +104,7 @@ class World:
         """Whether each robot stalled in its last step. A copy."""
         return self._stalled.copy()
 
-    def set_poses(self, poses: FloatArray, index: int | slice | None = None) -> None:
+    def set_poses(self, poses: FloatArray, index: int | slice | IndexArray | None = None) -> None:
         """Place robots (all, or those at ``index``) at poses (k, 3) without moving through space."""
         target = self._poses if index is None else self._poses[index]
         arr = np.asarray(poses, dtype=np.float64).reshape(target.shape)
@@ -134,14 +138,33 @@ class World:
         _kernels.move(*self._map, self._poses, cmd, self.cycle_s, int(cycles), *self._body, self._stalled)
         return self._stalled.copy()
 
-    def scan(self, rng: np.random.Generator | None = None) -> FloatArray:
-        """Full scans (N, beams) [m]; Gaussian noise from ``rng`` if the laser has noise_std_m > 0."""
+    def scan(
+        self,
+        rng: np.random.Generator | Sequence[np.random.Generator] | None = None,
+        robots: IndexArray | None = None,
+    ) -> FloatArray:
+        """Full scans [m] of all robots (N, beams), or of those at ``robots`` (k, beams), in that order.
+
+        A noisy laser (noise_std_m > 0) adds Gaussian noise from ``rng``: one Generator for all rows, or
+        one Generator per returned row, so that each robot's noise can come from its own stream.
+        """
         out = np.empty((self.n_robots, self.laser.beams))
         _kernels.scan(*self._map, self._poses, *self._beams, self._max_range_m, out)
+        if robots is not None:
+            out = out[self._robots(robots)]
         if self.laser.noise_std_m > 0:
+            std = self.laser.noise_std_m
             if rng is None:
                 raise WallfollowError("a noisy laser needs a random Generator to scan")
-            out += rng.normal(0.0, self.laser.noise_std_m, out.shape)
+            if isinstance(rng, np.random.Generator):
+                out += rng.normal(0.0, std, out.shape)
+            else:
+                if len(rng) != out.shape[0]:
+                    raise WallfollowError(
+                        f"need one Generator per scanned robot ({out.shape[0]}), got {len(rng)}"
+                    )
+                for row, gen in zip(out, rng, strict=True):
+                    row += gen.normal(0.0, std, row.shape)
             np.clip(out, 0.0, self.laser.max_range_m, out=out)
         return out
 
@@ -154,18 +177,32 @@ class World:
             self._regions, self._region_of_beam = regions, rob
             self._classes = np.empty((self.n_robots, regions.n_regions), dtype=np.int8)
 
-    def classify(self, regions: RangeRegions) -> ClassArray:
-        """Range class of each region's minimum range (N, regions), by the fast path (noise-free laser)."""
+    def _robots(self, robots: IndexArray | None) -> IndexArray:
+        if robots is None:
+            return self._all
+        idx = np.asarray(robots)
+        if idx.dtype != np.int64 or idx.ndim != 1:
+            raise WallfollowError(f"robot indices must be a 1-d int64 array, got {idx.dtype} {idx.shape}")
+        if idx.size and (int(idx.min()) < 0 or int(idx.max()) >= self.n_robots):
+            raise WallfollowError(f"robot indices must be in [0, {self.n_robots}), got {idx.tolist()}")
+        return idx
+
+    def classify(self, regions: RangeRegions, robots: IndexArray | None = None) -> ClassArray:
+        """Range class of each region's minimum range (N, regions), by the fast path (noise-free laser).
+
+        With ``robots`` (indices), only their rows are computed; the other rows are 0.
+        """
         self._use_regions(regions)
         if self.laser.noise_std_m > 0:
             raise WallfollowError(
                 "the fast state path needs a noise-free laser; use scan() and classify_ranges"
             )
-        out = np.empty((self.n_robots, regions.n_regions), dtype=np.int8)
+        out = np.zeros((self.n_robots, regions.n_regions), dtype=np.int8)
         low, high = regions.low_m, regions.high_m
         _kernels.classify(
-            *self._map, self._poses, *self._beams, self._region_of_beam, self._max_range_m, low, high, out
-        )
+            *self._map, self._poses, *self._beams, self._region_of_beam, self._max_range_m, low, high,
+            self._robots(robots), out,
+        )  # fmt: skip
         return out
 
     def step_classify(
@@ -175,13 +212,17 @@ class World:
         regions: RangeRegions,
         rng: np.random.Generator | None = None,
         copy: bool = True,
+        robots: IndexArray | None = None,
     ) -> tuple[BoolArray, ClassArray]:
         """``step`` then each region's range class, in one kernel call when the laser is noise-free.
 
-        With ``copy=False`` the returned arrays are the world's own buffers, valid until the next step
-        (for hot loops).
+        With ``robots`` (indices, noise-free laser only) only those robots move and sense: the others
+        stay parked and their rows of the outputs are stale. With ``copy=False`` the returned arrays are
+        the world's own buffers, valid until the next step (for hot loops).
         """
         if self._noisy:
+            if robots is not None:
+                raise WallfollowError("stepping a subset of robots needs a noise-free laser")
             stalled = self.step(commands, cycles)
             return stalled, regions.classify_ranges(self.scan(rng), self.laser.bearings_deg)
         cmd = self._commands(commands)
@@ -190,7 +231,8 @@ class World:
         classes = self._classes
         _kernels.step_and_classify(
             *self._map, self._poses, cmd, self.cycle_s, int(cycles), *self._body, *self._beams,
-            self._region_of_beam, self._max_range_m, regions.low_m, regions.high_m, self._stalled, classes,
+            self._region_of_beam, self._max_range_m, regions.low_m, regions.high_m, self._robots(robots),
+            self._stalled, classes,
         )  # fmt: skip
         if copy:
             return self._stalled.copy(), classes.copy()
