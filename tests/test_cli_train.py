@@ -298,3 +298,45 @@ def test_evaluate_bad_world_is_one_line(trained: Path, capsys: pytest.CaptureFix
     """An unknown --world exits 2 with one line naming it."""
     rc = main(["evaluate", str(trained), "--world", "nowhere", "--episodes", "1", "--max-s", "1"])
     assert_one_line_error(rc, capsys.readouterr().err, "nowhere")
+
+
+# --- many seeds in lockstep ----------------------------------------------------------------------------
+
+
+def _learning_bytes(run: Path) -> dict[str, bytes]:
+    """What learning wrote: meta.json and the checkpoint hold wall times, so of the checkpoint only its
+    learning state is kept."""
+    out = {k: v for k, v in _tree_bytes(run).items() if k not in ("meta.json", "checkpoint.npz")}
+    with np.load(run / "checkpoint.npz") as ck:
+        for key in ("q", "visits", "rng_state", "episodes_csv", "replay_starts"):
+            out[f"checkpoint:{key}"] = ck[key].tobytes()
+    return out
+
+
+def test_train_seeds_equals_each_seed_alone(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``--seeds 0-3`` writes DIR/seed-N/ for each, byte for byte what training that seed alone writes."""
+    sets = [*TINY_SETS, "stages.0.episodes=12"]
+    argv = ["train", "--config", "paper", *_set_args(sets), "--quiet"]
+    assert main([*argv, "--seeds", "0-3", "--out", str(tmp_path / "many")]) == 0
+    assert "by 4 learners" in capsys.readouterr().out
+    assert sorted(p.name for p in (tmp_path / "many").iterdir()) == [f"seed-{i}" for i in range(4)]
+    for seed in range(4):
+        assert main([*argv, "--seed", str(seed), "--out", str(tmp_path / f"one{seed}")]) == 0
+        many = _learning_bytes(tmp_path / "many" / f"seed-{seed}")
+        assert many == _learning_bytes(tmp_path / f"one{seed}"), seed
+        meta = json.loads((tmp_path / "many" / f"seed-{seed}" / "meta.json").read_text())
+        assert meta["seed"] == seed and meta["trained_with_seeds"] == [0, 1, 2, 3]
+    # all the seeds' runs resume together: nothing is left to do
+    assert main(["train", "--resume", str(tmp_path / "many")]) == 0
+    assert "already finished" in capsys.readouterr().out
+
+
+def test_train_seeds_bad_spec_and_existing_dirs(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    for spec in ("3-1", "a", "0,,2", "-4"):
+        rc = main(["train", "--seeds", spec, "--out", str(tmp_path / "x"), "--quiet"])
+        assert_one_line_error(rc, capsys.readouterr().err, "--seeds")
+    assert not (tmp_path / "x").exists()
+    (tmp_path / "y" / "seed-1").mkdir(parents=True)
+    rc = main(["train", *_set_args(TINY_SETS), "--seeds", "0-2", "--out", str(tmp_path / "y"), "--quiet"])
+    assert_one_line_error(rc, capsys.readouterr().err, "seed-1")
+    assert sorted(p.name for p in (tmp_path / "y").iterdir()) == ["seed-1"]  # nothing else created

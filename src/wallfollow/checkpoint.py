@@ -14,6 +14,8 @@ episode, so Q, visit counts, the run's one Generator and the counters are the wh
 ``wall_s``            wall time spent so far [s] (metadata only, never read by learning)
 ``config_sha256``     SHA-256 of the resolved config's TOML: a checkpoint only resumes its own config
 ``episodes_csv``      the exact bytes of ``episodes.csv`` up to ``episodes_done`` (uint8)
+``replay_stage``      the failure-replay stage whose start poses follow (-1: none yet)
+``replay_starts``     those start poses (m, 3) float64 (``replay.py``); built once per stage
 ====================  =========================================================================
 
 Writing order (``Checkpointer.save``): ``q/EPISODE.npz`` (at snapshots), then ``episodes.csv``, then
@@ -32,7 +34,7 @@ import json
 import math
 import time
 import zipfile
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -43,10 +45,10 @@ from wallfollow.config import Config, to_toml
 from wallfollow.errors import WallfollowError
 from wallfollow.rundir import EPISODE_FIELDS, RunDir, episodes_csv_bytes, save_npz
 
-CHECKPOINT_VERSION = 1
+CHECKPOINT_VERSION = 2
 _SCALARS = {
     "version": "iu", "episodes_done": "iu", "stage_index": "iu", "states": "iu", "epsilon": "f",
-    "wall_s": "f",
+    "wall_s": "f", "replay_stage": "i",
 }  # fmt: skip
 _TEXTS = ("rng_state", "config_sha256", "episodes_csv")
 
@@ -65,6 +67,8 @@ class Checkpoint:
     wall_s: float
     config_sha256: str
     episodes_csv: bytes
+    replay_stage: int = -1
+    replay_starts: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 3)))
 
     def rows(self) -> list[dict[str, str]]:
         """The episode log's rows, as text."""
@@ -103,6 +107,8 @@ def save_checkpoint(path: Path, ck: Checkpoint) -> None:
         wall_s=np.array(ck.wall_s, dtype=np.float64),
         config_sha256=_text_array(ck.config_sha256),
         episodes_csv=np.frombuffer(ck.episodes_csv, dtype=np.uint8),
+        replay_stage=np.array(ck.replay_stage, dtype=np.int64),
+        replay_starts=np.asarray(ck.replay_starts, dtype=np.float64).reshape(-1, 3),
     )
 
 
@@ -141,9 +147,15 @@ def load_checkpoint(path: Path, cfg: Config, n_states: int) -> Checkpoint:
         rows = list(csv.DictReader(io.StringIO(episodes_csv.decode("utf-8"))))
     except (ValueError, TypeError, KeyError, csv.Error) as exc:
         raise WallfollowError(f"corrupt checkpoint: {exc}", where) from None
+    replay = arrays.get("replay_starts")
+    if replay is None or replay.dtype != np.float64 or replay.ndim != 2 or replay.shape[1] != 3:
+        raise WallfollowError("'replay_starts' must be float64 (m, 3)", where)
+    if not np.isfinite(replay).all():
+        raise WallfollowError("'replay_starts' has non-finite values", where)
     ck = Checkpoint(
         q, visits, rng_state, int(arrays["episodes_done"]), int(arrays["stage_index"]),
         float(arrays["epsilon"]), int(arrays["states"]), float(arrays["wall_s"]), digest, episodes_csv,
+        int(arrays["replay_stage"]), replay,
     )  # fmt: skip
     if digest != config_sha256(cfg):
         raise WallfollowError("the checkpoint belongs to another config than this run's config.toml", where)
@@ -152,6 +164,12 @@ def load_checkpoint(path: Path, cfg: Config, n_states: int) -> Checkpoint:
         raise WallfollowError(f"episodes_done {ck.episodes_done} is outside 0..{total}", where)
     if (ck.stage_index, ck.epsilon) != position(cfg, ck.episodes_done):
         raise WallfollowError("stage_index / epsilon disagree with the config's curriculum", where)
+    if ck.replay_stage != -1 and (
+        ck.replay_stage != ck.stage_index
+        or ck.replay_stage >= len(cfg.stages)
+        or cfg.stages[ck.replay_stage].starts != "failure_replay"
+    ):
+        raise WallfollowError(f"replay_stage {ck.replay_stage} is not the next episode's replay stage", where)
     if ck.states != int(visits.sum()) or not math.isfinite(ck.wall_s):
         raise WallfollowError(f"states {ck.states} disagrees with the visit counts", where)
     _check_rows(rows, ck, episodes_csv, where)
@@ -231,7 +249,10 @@ class Checkpointer:
         rng: np.random.Generator,
         rows: list[dict[str, Any]],
         states: int,
+        replay: tuple[int, NDArray[np.float64]] = (-1, np.zeros((0, 3))),
     ) -> None:
+        """Checkpoint after ``len(rows)`` episodes; ``replay`` = (stage, start poses) of the failure-replay
+        stage in progress, if any."""
         if self.run is None:
             return
         done = len(rows)
@@ -240,7 +261,7 @@ class Checkpointer:
         self.run.write_episodes_bytes(csv_bytes)  # first: never older than the checkpoint
         ck = Checkpoint(
             q, visits, dict(rng.bit_generator.state), done, stage_index, epsilon, states, self.wall_s(),
-            self.digest, csv_bytes,
+            self.digest, csv_bytes, *(replay if replay[0] == stage_index else (-1, np.zeros((0, 3)))),
         )  # fmt: skip
         save_checkpoint(self.run.checkpoint_path, ck)
         self.last = time.monotonic()

@@ -112,15 +112,28 @@ class EpisodeConfig:
     start_tolerance_m: float = 0.05
 
 
+START_KINDS = ("sampled", "failure_replay")
+
+
 @dataclass(frozen=True)
 class StageConfig:
-    """One stage of the curriculum."""
+    """One stage of the curriculum.
+
+    ``starts = "failure_replay"`` is the paper's future-work idea: when a learner enters the stage, its
+    greedy policy runs ``replay_probes`` probe episodes (at most ``replay_probe_s`` each) from sampled
+    starts in the stage's world, and the pose ``replay_before_s`` before each stall or wall loss becomes
+    a start pose; the stage's episodes then start only from those poses (sampled when there are none).
+    """
 
     name: str = "small_room"
     world: str = "small_room"  # a built-in world name or a path to a Stage world file
     episodes: int = 600
     epsilon: float = 0.1  # at the stage's start; 0 = greedy
     max_episode_s: float = 60.0  # simulated time cap of one episode (truncation)
+    starts: str = "sampled"  # "sampled" (the start sampler) or "failure_replay"
+    replay_probes: int = 20  # greedy probe episodes that look for failures (failure_replay only)
+    replay_probe_s: float = 300.0  # time cap of a probe episode [s]
+    replay_before_s: float = 3.0  # a replay start is the pose this long before the failure [s]
 
 
 def _default_stages() -> tuple[StageConfig, ...]:
@@ -221,6 +234,11 @@ def validate(cfg: Config) -> Config:
         _check(0 <= st.epsilon <= 1, f"stages.{i}.epsilon", f"must be in [0, 1], got {st.epsilon}")
         _check(st.max_episode_s > 0, f"stages.{i}.max_episode_s", "must be positive")
         _check(bool(st.world), f"stages.{i}.world", "must name a world")
+        known = ", ".join(START_KINDS)
+        _check(st.starts in START_KINDS, f"stages.{i}.starts", f"must be one of {known}, got {st.starts!r}")
+        _check(st.replay_probes >= 1, f"stages.{i}.replay_probes", f"must be >= 1, got {st.replay_probes}")
+        _check(st.replay_probe_s > 0, f"stages.{i}.replay_probe_s", "must be positive")
+        _check(st.replay_before_s >= 0, f"stages.{i}.replay_before_s", "must be >= 0")
         try:
             resolve_world(st.world)
         except WallfollowError as exc:

@@ -26,6 +26,7 @@ from wallfollow.agent.behaviour import EpsilonGreedyBehaviour
 from wallfollow.checkpoint import Checkpoint, Checkpointer
 from wallfollow.config import Config
 from wallfollow.errors import WallfollowError
+from wallfollow.replay import failure_starts
 from wallfollow.rundir import RunDir
 from wallfollow.task import ENDS, WallFollowTasks
 
@@ -136,6 +137,7 @@ def train_many(
     behaviour = EpsilonGreedyBehaviour(n)
     rngs = [np.random.default_rng(c.seed) for c in cfgs]
     results = [TrainResult(agent.q[i], agent.visits[i]) for i in range(n)]
+    replay = [(-1, np.zeros((0, 3))) for _ in range(n)]  # (stage, start poses) of failure replay
     savers = [
         Checkpointer(c, r, 0.0 if ck is None else ck.wall_s)
         for c, r, ck in zip(cfgs, runs, resumes, strict=True)
@@ -143,6 +145,7 @@ def train_many(
     for i, ck in enumerate(resumes):
         if ck is not None:
             _restore(ck, agent, i, rngs[i], results[i])
+            replay[i] = (ck.replay_stage, ck.replay_starts)
         else:
             savers[i].save(agent.q[i], agent.visits[i], rngs[i], [], 0)  # a run always has a checkpoint
     s, a = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)  # state and next action
@@ -156,12 +159,23 @@ def train_many(
         for k, task in enumerate(tasks):
             idx = np.array([i for i in learners if stage[i] == k], dtype=np.int64)
             if idx.size:
-                s[idx] = task.reset(idx, rngs)
-                starts[idx] = task.world.poses_view[idx]
+                starts[idx] = [start_pose(i, k, task) for i in idx.tolist()]
+                s[idx] = task.reset(idx, rngs, starts[idx])
                 agent.begin_episode(idx)  # traces <- 0
                 behaviour.restart(idx)
                 a[idx] = behaviour.act(agent.q, idx, s[idx], eps[idx], rngs)
                 ret[idx] = 0.0
+
+    def start_pose(i: int, k: int, task: WallFollowTasks) -> NDArray[np.float64]:
+        if cfg.stages[k].starts == "failure_replay":
+            if replay[i][0] != k:  # entering the stage: probe the greedy policy for its failures
+                replay[i] = (k, failure_starts(cfg, cfg.stages[k], agent.q[i], rngs[i]))
+            pool = replay[i][1]
+            if len(pool):
+                pose: NDArray[np.float64] = pool[int(rngs[i].integers(len(pool)))]
+                return pose
+        sampled: NDArray[np.float64] = task.starts.sample(rngs[i], 1)[0]
+        return sampled
 
     def finish(i: int, task: WallFollowTasks, end: int) -> bool:  # log, snapshot, checkpoint; go on?
         r = results[i]
@@ -179,7 +193,8 @@ def train_many(
             progress(i, log, r.states)
         r.stopped = (stopping or (stop is not None and stop())) and episode < len(plan)
         if snapshot or r.stopped or savers[i].due():
-            savers[i].save(agent.q[i], agent.visits[i], rngs[i], [e.row() for e in r.episodes], r.states)
+            rows = [e.row() for e in r.episodes]
+            savers[i].save(agent.q[i], agent.visits[i], rngs[i], rows, r.states, replay[i])
         return not r.stopped and episode < len(plan)
 
     begin([i for i in range(n) if len(results[i].episodes) < len(plan)])
