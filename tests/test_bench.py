@@ -8,6 +8,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from wallfollow.bench import METRICS, format_bench, random_free_poses, run_bench
 from wallfollow.sim.maps import load_map
@@ -67,6 +68,10 @@ def test_bench_cli_json() -> None:
             "20",
             "--duration-s",
             "0.01",
+            "--learners",
+            "10",
+            "--learning-rounds",
+            "1",
         ],
         capture_output=True,
         text=True,
@@ -74,4 +79,18 @@ def test_bench_cli_json() -> None:
     )
     assert proc.returncode == 0, proc.stderr
     result = json.loads(proc.stdout)
+    factor = result.pop("learners10_realtime_factor")
+    assert result.pop("learners10_robot_states_per_s") > 0 and factor > 0
     _check(result, ("office", "hospital"))
+
+
+def test_learning_bench_reports_learners_realtime_factor() -> None:
+    from wallfollow.bench_learning import run_learning_bench
+
+    out = run_learning_bench(n_learners=8, rounds=1, episodes=1)
+    for key in ("learners8_robot_states_per_s", "learners8_realtime_factor"):
+        assert isinstance(out[key], float) and math.isfinite(out[key]) and out[key] > 0
+    # simulated seconds per wall second per learner = robot-states/s * 0.25 s / learners
+    assert out["learners8_realtime_factor"] == pytest.approx(out["learners8_robot_states_per_s"] * 0.25 / 8)
+    result = {"office": {"full_scans_per_s": 1.0}, "learners8_realtime_factor": 12.5, "meta": {}}
+    assert "learners8_realtime_factor" in format_bench(result)

@@ -20,7 +20,7 @@ import numpy as np
 from wallfollow.agent.policy import GreedyPolicy
 from wallfollow.config import apply_overrides, load_config
 from wallfollow.evaluate import clean_follower, evaluate_policy
-from wallfollow.train import train
+from wallfollow.train import train_many
 
 
 def main() -> None:
@@ -33,9 +33,10 @@ def main() -> None:
     base = apply_overrides(load_config(args.config), args.set)
     rows = []
     t0 = time.perf_counter()
-    for seed in range(args.first_seed, args.first_seed + args.seeds):
-        cfg = apply_overrides(base, [f"seed={seed}"])
-        result = train(cfg)
+    seeds = range(args.first_seed, args.first_seed + args.seeds)
+    cfgs = [apply_overrides(base, [f"seed={seed}"]) for seed in seeds]
+    results = train_many(cfgs)  # in lockstep; each seed's result is that of training it alone
+    for seed, cfg, result in zip(seeds, cfgs, results, strict=True):
         trained = evaluate_policy(cfg, GreedyPolicy(result.q), "small_room", 10, 120.0, seed=seed)
         zero_q = GreedyPolicy(np.zeros_like(result.q))
         untrained = evaluate_policy(cfg, zero_q, "small_room", 10, 120.0, seed=seed)
@@ -50,7 +51,7 @@ def main() -> None:
                 "untrained_mean_episode_s": round(float(np.mean([r.sim_s for r in untrained])), 2),
                 "survival_s": round(float(np.mean([r.survival_s for r in trained])), 2),
                 "untrained_survival_s": round(float(np.mean([r.survival_s for r in untrained])), 2),
-                "states_per_s": round(result.states / result.wall_s),
+                "states": result.states,
             }
         )
         print(json.dumps(rows[-1]), flush=True)

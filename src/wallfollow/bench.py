@@ -226,7 +226,7 @@ def run_bench(
 
 def format_bench(result: dict[str, Any]) -> str:
     """A readable table of :func:`run_bench`'s result: one row per metric, one column per world."""
-    names = [k for k in result if k != "meta"]
+    names = [k for k in result if k != "meta" and isinstance(result[k], dict)]
     keys = list(dict.fromkeys(k for n in names for k in result[n]))  # documented order, then extras
     label_width = max(len(k) for k in keys) if keys else 10
     head = f"{'':<{label_width}}" + "".join(f"{n:>16}" for n in names)
@@ -234,6 +234,9 @@ def format_bench(result: dict[str, Any]) -> str:
     for key in keys:
         cells = "".join(f"{result[n][key]:>16,.0f}" if key in result[n] else f"{'-':>16}" for n in names)
         lines.append(f"{key:<{label_width}}{cells}")
+    for key, value in result.items():  # single figures added by other benchmarks (learning)
+        if key != "meta" and not isinstance(value, dict):
+            lines.append(f"{key:<{label_width}}{value:>16,.1f}")
     meta = result.get("meta", {})
     if meta:
         lines.append("")

@@ -234,7 +234,7 @@ class Checkpointer:
 
     def __init__(self, cfg: Config, run: RunDir | None, wall_s: float = 0.0) -> None:
         self.cfg, self.run = cfg, run
-        self.digest = config_sha256(cfg)
+        self.digest = config_sha256(cfg) if run is not None else ""  # no run, nothing to write
         self.every_s = cfg.checkpoint_every_s
         self.wall_s0 = wall_s  # wall time of earlier processes of this run
         self.t0 = self.last = time.monotonic()

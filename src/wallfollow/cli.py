@@ -79,8 +79,10 @@ def _run_world(args: argparse.Namespace) -> int:
 def _add_bench(subparsers: Subparsers) -> None:
     p = subparsers.add_parser(
         "bench",
-        help="benchmark the simulator: scans, fast states and steps per second on office and hospital",
-        description="Time the simulator's kernels on the built-in office and hospital worlds (one core).",
+        help="benchmark the simulator and learning: scans, states and learners per second",
+        description="Time the simulator's kernels on the built-in office and hospital worlds, then N "
+        "learners training in lockstep (learnersN_realtime_factor: simulated seconds per wall second per "
+        "learner), all on one core.",
     )
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     p.add_argument(
@@ -96,13 +98,23 @@ def _add_bench(subparsers: Subparsers) -> None:
         default=0.4,
         help="seconds per measurement per round (default 0.4)",
     )
+    p.add_argument(
+        "--learners", type=_positive_int, default=1000, help="learners trained in lockstep (default 1000)"
+    )
+    p.add_argument(
+        "--learning-rounds", type=_positive_int, default=3, help="rounds of the learning bench (default 3)"
+    )
     p.set_defaults(handler=_run_bench)
 
 
 def _run_bench(args: argparse.Namespace) -> int:
     from wallfollow.bench import format_bench, run_bench
+    from wallfollow.bench_learning import run_learning_bench
 
     result = run_bench(rounds=args.rounds, seed=args.seed, n_poses=args.n_poses, duration_s=args.duration_s)
+    learning = run_learning_bench(args.learners, args.learning_rounds)
+    result.update({k: v for k, v in learning.items() if k.startswith("learners")})
+    result["meta"]["learning"] = {k: v for k, v in learning.items() if not k.startswith("learners")}
     print(json.dumps(result, indent=2) if args.json else format_bench(result))
     return EXIT_OK
 
