@@ -1,7 +1,12 @@
-"""The only numba module: ray casting, footprint collision, batched kinematics and range classes.
+"""The only numba module: ray casting, footprint collision, batched kinematics and range classes for the
+simulator, and the learning step (the task's rules, the epsilon-greedy behaviour, the table updates).
 
-Kernels do arithmetic on arrays and scalars only; the plain-Python wrappers in ``grid``, ``laser`` and
-``world`` validate, allocate and document. Every kernel takes N robots (arrays of poses).
+Kernels do arithmetic on arrays and scalars only; the plain-Python wrappers in ``sim/grid``,
+``sim/laser``, ``sim/world``, ``task``, ``agent/behaviour`` and the learners validate, allocate and
+document. Every kernel takes N robots or L learners. The module sits at the package top, not in ``sim/``
+(DESIGN.md's first plan): all compiled code stays in one place while ``sim/`` still imports nothing of
+learning. The learning kernels are compiled with bounds checks; their numpy oracles are in
+``tests/naive_learners.py``.
 
 Grid conventions shared by every kernel: ``free[iy, ix] == 0`` is True for an obstacle cell; cell (ix, iy)
 covers x in [origin_x + ix*res, origin_x + (ix+1)*res) and likewise y (row 0 is the lowest y). Outside the
