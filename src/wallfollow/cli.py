@@ -532,6 +532,48 @@ def _run_reproduce(args: argparse.Namespace) -> int:
 
 
 # ---------------------------------------------------------------------------------------------------------
+# sweep
+
+
+def _add_sweep(subparsers: Subparsers) -> None:
+    p = subparsers.add_parser(
+        "sweep",
+        help="a grid of config variants x seeds on a process pool or Ray: one table with 95%% CIs",
+        description="Train every (base config, variant) of SWEEP.toml for its seeds (in lockstep), evaluate "
+        "each final Q in the sweep's worlds, and write OUT/sweep.md, OUT/sweep.json and OUT/figures/: every "
+        "metric as mean ± 95% CI over seeds. Seeds already done with the same config are not run again.",
+    )
+    p.add_argument("sweep", metavar="SWEEP.toml", type=Path, help="the sweep file (see README, Sweeps)")
+    p.add_argument("--out", type=Path, default=None, help="output folder (default runs/sweeps/NAME)")
+    p.add_argument(
+        "--backend",
+        choices=("local", "ray"),
+        default="local",
+        help="local process pool (default) or Ray (RAY_ADDRESS when set, else a local Ray)",
+    )
+    p.add_argument(
+        "--jobs", type=_positive_int, default=None, help="processes / Ray CPUs (default: CPU count)"
+    )
+    p.add_argument(
+        "--force", action="store_true", help="rerun seeds whose result.json was made with another config"
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(handler=_run_sweep)
+
+
+def _run_sweep(args: argparse.Namespace) -> int:
+    from wallfollow.sweep import load_sweep, run_sweep
+
+    sweep = load_sweep(args.sweep)
+    out = args.out if args.out is not None else Path("runs") / "sweeps" / sweep.name
+    result = run_sweep(sweep, out, args.backend, args.jobs, show_progress=not args.quiet, force=args.force)
+    if not args.quiet:
+        print(f"{result.trained} seeds trained, {result.skipped} already done", file=sys.stderr)
+    print(f"wrote {result.report_path}")
+    return EXIT_OK
+
+
+# ---------------------------------------------------------------------------------------------------------
 # entry point
 
 _SUBCOMMANDS: list[Callable[[Subparsers], None]] = [
@@ -542,6 +584,7 @@ _SUBCOMMANDS: list[Callable[[Subparsers], None]] = [
     _add_view,
     _add_plot,
     _add_reproduce,
+    _add_sweep,
 ]
 
 
