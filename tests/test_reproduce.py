@@ -69,3 +69,34 @@ def test_reproduce_refuses_a_stage_end_that_is_not_a_snapshot(
     argv = ["reproduce", "--seeds", "1", "--out", str(tmp_path), "--set", "stages.0.episodes=7", "--quiet"]
     assert main(argv) == 2
     assert "not a Q snapshot" in capsys.readouterr().err
+
+
+def test_reproduce_beyond_adds_the_future_work_section(tmp_path: Path) -> None:
+    """Two of the ideas with 2 seeds and tiny budgets: their sweeps run and the report gains the section,
+    one sentence per (base, variant) against the sweep's baseline."""
+    out = tmp_path / "rep"
+    sets = [a for s in TINY for a in ("--set", s)]
+    argv = ["reproduce", "--seeds", "2", "--out", str(out), "--configs", "robust", *sets, *EVAL,
+            "--beyond", "no_turn_reward,failure_replay", "--beyond-seeds", "2"]  # fmt: skip
+    assert main(argv) == 0
+    report = (out / "report.md").read_text(encoding="utf-8")
+    assert "## Beyond the paper" in report
+    assert "### No reward while turning" in report and "### Failure-replay starts" in report
+    for sweep in ("no_turn_reward", "failure_replay"):
+        assert (out / "beyond" / sweep / "sweep.md").is_file()
+        assert f"(beyond/{sweep}/sweep.md)" in report
+    for base in ("paper", "robust"):
+        assert f"*no reward while turning* against *eq. 3 (paper)* on `{base}`" in report
+        assert f"*+200 episodes, failure replay* against *paper's 648 episodes* on `{base}`" in report
+    replay = json.loads(
+        next((out / "beyond" / "failure_replay").rglob("result.json")).read_text(encoding="utf-8")
+    )
+    assert set(replay["metrics"]) == {"office", "hospital"}
+
+
+def test_reproduce_beyond_unknown_idea_fails_before_training(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["reproduce", "--out", str(tmp_path / "r"), "--beyond", "nope", "--quiet"]) == 2
+    assert "unknown idea 'nope'" in capsys.readouterr().err
+    assert not (tmp_path / "r").exists()

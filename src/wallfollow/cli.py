@@ -508,15 +508,36 @@ def _add_reproduce(subparsers: Subparsers) -> None:
     p.add_argument("--cap-small-room", type=_positive_float, default=120.0, help="eval cap [s] (120)")
     p.add_argument("--cap-office", type=_positive_float, default=300.0, help="eval cap [s] (300)")
     p.add_argument("--cap-hospital", type=_positive_float, default=300.0, help="eval cap [s] (300)")
+    p.add_argument(
+        "--beyond",
+        nargs="?",
+        const="all",
+        default=None,
+        metavar="IDEAS",
+        help="also run the future-work sweeps (all, or comma-separated: regions, no_turn_reward, "
+        "failure_replay, gamma_lambda, algorithms) and add 'Beyond the paper' to the report",
+    )
+    p.add_argument(
+        "--beyond-seeds",
+        type=_positive_int,
+        default=None,
+        help="seeds of each sweep (default: the file's, 20)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(handler=_run_reproduce)
 
 
 def _run_reproduce(args: argparse.Namespace) -> int:
+    from wallfollow.beyond import IDEAS
     from wallfollow.reproduce import EvalSpec, reproduce
 
     caps = {"small_room": args.cap_small_room, "office": args.cap_office, "hospital": args.cap_hospital}
     configs = [c.strip() for c in args.configs.split(",") if c.strip()]
+    beyond: list[str] = []
+    if args.beyond is not None:
+        beyond = (
+            [i.sweep for i in IDEAS] if args.beyond == "all" else [b.strip() for b in args.beyond.split(",")]
+        )
     t0 = time.perf_counter()
     report = reproduce(
         args.out,
@@ -526,6 +547,8 @@ def _run_reproduce(args: argparse.Namespace) -> int:
         EvalSpec(args.starts, caps, args.eval_seed),
         configs,
         show_progress=not args.quiet,
+        beyond=beyond,
+        beyond_seeds=args.beyond_seeds,
     )
     print(f"wrote {report} in {time.perf_counter() - t0:.0f} s")
     return EXIT_OK

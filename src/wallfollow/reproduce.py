@@ -243,12 +243,21 @@ def reproduce(
     evals: EvalSpec | None = None,
     configs: Sequence[str] = CONFIGS,
     show_progress: bool = True,
+    beyond: Sequence[str] = (),
+    beyond_seeds: int | None = None,
 ) -> Path:
-    """Every trial, then the report; returns the report's path."""
+    """Every trial, then (``beyond``: names of ideas in ``beyond.IDEAS``) their sweeps, then the report;
+    returns the report's path."""
     from tqdm import tqdm
 
     evals = evals if evals is not None else EvalSpec()
     jobs = jobs if jobs is not None else (os.cpu_count() or 1)
+    if beyond:
+        from wallfollow.beyond import IDEA_NAMES
+
+        unknown = [name for name in beyond if name not in IDEA_NAMES]
+        if unknown:  # before any training
+            raise WallfollowError(f"--beyond: unknown idea {unknown[0]!r}; known: {', '.join(IDEA_NAMES)}")
     cfgs = {name: resolve_config(name, overrides, 0) for name in configs}
     for cfg in cfgs.values():
         check_plan(cfg)
@@ -280,10 +289,17 @@ def reproduce(
                             _wait_some(remaining)
                     _drain(queue, bar.update)
         results.sort(key=lambda r: (configs.index(r["config"]), r["seed"]))
-        bar.set_description("report")
-        path = write_report(out, results, cfgs, evals, list(overrides))
-        bar.update(1)
-    return path
+    extra: list[str] = []
+    if beyond:
+        from wallfollow.beyond import beyond_section, run_beyond
+
+        seeds_b = None if beyond_seeds is None else list(range(beyond_seeds))
+        cap_s = evals.caps_s["office"]
+        swept = run_beyond(
+            out / "beyond", beyond, jobs, overrides, seeds_b, evals.starts, cap_s, show_progress
+        )
+        extra = beyond_section(swept, out / "beyond", out)
+    return write_report(out, results, cfgs, evals, list(overrides), extra)
 
 
 class _BarQueue:
@@ -356,7 +372,12 @@ def representative_seed(results: list[dict[str, Any]], config: str, key: str) ->
 
 
 def write_report(
-    out: Path, results: list[dict[str, Any]], cfgs: dict[str, Config], evals: EvalSpec, overrides: list[str]
+    out: Path,
+    results: list[dict[str, Any]],
+    cfgs: dict[str, Config],
+    evals: EvalSpec,
+    overrides: list[str],
+    extra: Sequence[str] = (),
 ) -> Path:
     from wallfollow.claims import claims_section
     from wallfollow.evaluate import load_trajectories
@@ -440,6 +461,7 @@ def write_report(
         for caption, p in figs:
             lines += [f"**{caption}**", "", f"![{caption}]({p.relative_to(out).as_posix()})", ""]
     lines += claims_section(results, plans)
+    lines += list(extra)
     lines += _settings(cfgs)
     lines += ["## Runs", "", "| config | seed | training wall time [s] | states |", "|---|---|---|---|"]
     lines += [f"| {r['config']} | {r['seed']} | {r['train_wall_s']:.1f} | {r['states']:,} |" for r in results]

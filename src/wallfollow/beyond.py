@@ -1,0 +1,166 @@
+"""``wallfollow reproduce --beyond``: the paper's future-work ideas and other learners, measured.
+
+Each idea is a sweep file shipped in ``configs/sweeps/`` (see ``sweep.py``): its variants applied to the
+``paper`` and ``robust`` bases, >= 20 seeds, evaluated in office and hospital. The report section has each
+sweep's table and one sentence per idea, computed from per-seed differences against the sweep's first
+variant (its baseline) with 95% intervals (``claims.Interval``): a difference is called higher or lower
+only when its whole interval is on one side of 0.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+from wallfollow.claims import Interval
+from wallfollow.errors import WallfollowError
+from wallfollow.sweep import SweepResult, load_sweep, run_sweep
+
+
+@dataclass(frozen=True)
+class Idea:
+    """One sweep and what to read off it: (world, metric, what a lower value means) to compare."""
+
+    sweep: str
+    title: str
+    measures: tuple[tuple[str, str], ...]  # (world, metric)
+
+
+OFFICE, HOSPITAL = "office", "hospital"
+IDEAS = (
+    Idea("regions", "Finer front regions",
+         ((OFFICE, "hallway_oscillation_per_m"), (OFFICE, "time_in_band"), (HOSPITAL, "stalls_per_100m"))),
+    Idea("no_turn_reward", "No reward while turning",
+         ((OFFICE, "hallway_oscillation_per_m"), (OFFICE, "oscillation_per_m"), (OFFICE, "time_in_band"))),
+    Idea("failure_replay", "Failure-replay starts",
+         ((HOSPITAL, "stalls_per_100m"), (HOSPITAL, "time_in_band"), (HOSPITAL, "zero_q_share"))),
+    Idea("gamma_lambda", "Discount γ and trace decay λ",
+         ((OFFICE, "time_in_band"), (OFFICE, "stalls_per_100m"), (HOSPITAL, "time_in_band"))),
+    Idea("algorithms", "Other learners and a hand-written rule",
+         ((OFFICE, "time_in_band"), (HOSPITAL, "stalls_per_100m"))),
+)  # fmt: skip
+
+IDEA_NAMES = tuple(idea.sweep for idea in IDEAS)
+LABELS = {
+    "hallway_oscillation_per_m": "turn switches per m in the top hallway",
+    "oscillation_per_m": "turn switches per m",
+    "time_in_band": "time in band",
+    "stalls_per_100m": "stalls per 100 m",
+    "zero_q_share": "share of visits to all-zero Q rows",
+}
+
+
+def sweep_file(name: str) -> Path:
+    """The shipped sweep file ``configs/sweeps/NAME.toml``."""
+    return Path(str(resources.files("wallfollow").joinpath("configs", "sweeps", f"{name}.toml")))
+
+
+def run_beyond(
+    out: Path,
+    ideas: Sequence[str] = IDEA_NAMES,
+    jobs: int | None = None,
+    overrides: Sequence[str] = (),
+    seeds: Sequence[int] | None = None,
+    starts: int | None = None,
+    cap_s: float | None = None,
+    show_progress: bool = True,
+) -> list[tuple[Idea, SweepResult]]:
+    """Run the sweeps of ``ideas`` (names in ``IDEAS``) into ``out/NAME/`` (done trials are skipped);
+    ``overrides`` apply to the bases, and ``seeds``, ``starts``, ``cap_s`` replace the files' own."""
+    unknown = [name for name in ideas if name not in IDEA_NAMES]
+    if unknown:
+        raise WallfollowError(f"--beyond: unknown idea {unknown[0]!r}; known: {', '.join(IDEA_NAMES)}")
+    results = []
+    for idea in (i for i in IDEAS if i.sweep in ideas):
+        sweep = load_sweep(
+            sweep_file(idea.sweep), base_overrides=overrides, seeds=seeds, starts=starts, cap_s=cap_s
+        )
+        results.append((idea, run_sweep(sweep, out / idea.sweep, jobs=jobs, show_progress=show_progress)))
+    return results
+
+
+def difference(
+    result: SweepResult, base: str, variant: str, baseline: str, world: str, metric: str
+) -> Interval:
+    """95% interval of the per-seed difference variant - baseline (the same seeds train both)."""
+    a = result.values(base, variant, world, metric)
+    b = result.values(base, baseline, world, metric)
+    return Interval.of_mean([a[s] - b[s] for s in sorted(a.keys() & b.keys()) if math.isfinite(a[s] - b[s])])
+
+
+def _direction(iv: Interval) -> str:
+    if iv.n < 2:
+        return "not measured"
+    if iv.low > 0:
+        return "higher"
+    if iv.high < 0:
+        return "lower"
+    return "no clear difference"
+
+
+def idea_sentences(idea: Idea, result: SweepResult) -> list[str]:
+    """One sentence per (base, variant) against the sweep's baseline, on the idea's measures."""
+    baseline = result.variant_names[0]
+    out = []
+    for base in result.bases:
+        for variant in result.variant_names[1:]:
+            parts = []
+            for world, metric in idea.measures:
+                try:
+                    iv = difference(result, base, variant, baseline, world, metric)
+                except WallfollowError:  # a metric this world does not have
+                    continue
+                label = f"{LABELS.get(metric, metric)} in {world}"
+                parts.append(
+                    f"{label} not measured" if iv.n < 2 else f"{label} {_direction(iv)} ({iv.text(3)})"
+                )
+            if parts:
+                out.append(f"*{variant}* against *{baseline}* on `{base}`: " + "; ".join(parts) + ".")
+    return out
+
+
+def beyond_section(results: list[tuple[Idea, SweepResult]], out: Path, report_dir: Path) -> list[str]:
+    """The report's "Beyond the paper" lines: per idea, its sweep's description, the sentences and a link
+    to its full table (``sweep.md``) and figures."""
+    lines = [
+        "## Beyond the paper",
+        "",
+        "Each idea is a sweep (`src/wallfollow/configs/sweeps/`, run with `wallfollow sweep`): its variants "
+        "on both the `paper` and the `robust` base, the same seeds for every variant, greedy evaluation in "
+        "office and hospital. Differences are per-seed (variant minus the sweep's first variant) with their "
+        "95% t interval, `mean [low, high]`; *higher* or *lower* only when the whole interval is on one "
+        "side of 0.",
+        "",
+    ]
+    for idea, result in results:
+        seeds = result.sweep.seeds
+        rel = (out / idea.sweep / "sweep.md").relative_to(report_dir).as_posix()
+        lines += [
+            f"### {idea.title}",
+            "",
+            f"{result.sweep.description} {len(seeds)} seeds; full table with every metric: [{rel}]({rel}).",
+            "",
+        ]
+        lines += _summary_table(idea, result)
+        lines += [f"- {s}" for s in idea_sentences(idea, result)]
+        lines.append("")
+    return lines
+
+
+def _summary_table(idea: Idea, result: SweepResult) -> list[str]:
+    cols = list(idea.measures)
+    head = "| base | variant | " + " | ".join(f"{LABELS.get(m, m)} ({w})" for w, m in cols) + " |"
+    lines = [head, "|---|---|" + "---|" * len(cols)]
+    for base in result.bases:
+        for variant in result.variant_names:
+            cells = []
+            for world, metric in cols:
+                try:
+                    cells.append(result.interval(base, variant, world, metric).text(3))
+                except WallfollowError:
+                    cells.append("-")
+            lines.append(f"| {base} | {variant} | " + " | ".join(cells) + " |")
+    return [*lines, ""]
