@@ -146,7 +146,7 @@ def _positive_float(text: str) -> float:
 def _add_train(subparsers: Subparsers) -> None:
     p = subparsers.add_parser(
         "train",
-        help="train a Sarsa(lambda) wall follower through a config's curriculum into a run directory",
+        help="train a wall follower (Sarsa(lambda) by default) through a config's curriculum into a run dir",
         description="Train a learner through every stage of a config (the paper's: small room, office); "
         "with --seeds, one learner per seed in lockstep, each into OUT/seed-N/ and each byte-identical to "
         "training that seed alone. Ctrl-C or SIGTERM stops after the current episode with a checkpoint; "

@@ -129,99 +129,134 @@ def train_many(
     """
     cfg = _common(cfgs)
     n = len(cfgs)
-    runs = list(runs) if runs is not None else [None] * n
-    resumes = list(resumes) if resumes is not None else [None] * n
-    plan = list(schedule(cfg))  # the same curriculum for every learner
     tasks = [WallFollowTasks(cfg, st.world, st.max_episode_s, n) for st in cfg.stages]  # every map first
     agent = make_learner(cfg.agent, n, tasks[0].encoder)
     behaviour = EpsilonGreedyBehaviour(n)
-    rngs = [np.random.default_rng(c.seed) for c in cfgs]
-    results = [TrainResult(agent.q[i], agent.visits[i]) for i in range(n)]
-    replay = [(-1, np.zeros((0, 3))) for _ in range(n)]  # (stage, start poses) of failure replay
-    savers = [
-        Checkpointer(c, r, 0.0 if ck is None else ck.wall_s)
-        for c, r, ck in zip(cfgs, runs, resumes, strict=True)
-    ]
-    for i, ck in enumerate(resumes):
-        if ck is not None:
-            _restore(ck, agent, i, rngs[i], results[i])
-            replay[i] = (ck.replay_stage, ck.replay_starts)
-        else:
-            savers[i].save(agent.q[i], agent.visits[i], rngs[i], [], 0)  # a run always has a checkpoint
-    s, a = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)  # state and next action
-    stage, eps, ret = np.full(n, -1, dtype=np.int64), np.zeros(n), np.zeros(n)  # stage -1: finished
-    starts = np.zeros((n, 3))
-    stopping = False
-
-    def begin(learners: list[int]) -> None:  # start each learner's next episode, grouped by stage
-        for i in learners:
-            stage[i], _, eps[i] = plan[len(results[i].episodes)]
-        for k, task in enumerate(tasks):
-            idx = np.array([i for i in learners if stage[i] == k], dtype=np.int64)
-            if idx.size:
-                starts[idx] = [start_pose(i, k, task) for i in idx.tolist()]
-                s[idx] = task.reset(idx, rngs, starts[idx])
-                agent.begin_episode(idx)  # traces <- 0
-                behaviour.restart(idx)
-                a[idx] = behaviour.act(agent.q, idx, s[idx], eps[idx], rngs)
-                ret[idx] = 0.0
-
-    def start_pose(i: int, k: int, task: WallFollowTasks) -> NDArray[np.float64]:
-        if cfg.stages[k].starts == "failure_replay":
-            if replay[i][0] != k:  # entering the stage: probe the greedy policy for its failures
-                replay[i] = (k, failure_starts(cfg, cfg.stages[k], agent.q[i], rngs[i]))
-            pool = replay[i][1]
-            if len(pool):
-                pose: NDArray[np.float64] = pool[int(rngs[i].integers(len(pool)))]
-                return pose
-        sampled: NDArray[np.float64] = task.starts.sample(rngs[i], 1)[0]
-        return sampled
-
-    def finish(i: int, task: WallFollowTasks, end: int) -> bool:  # log, snapshot, checkpoint; go on?
-        r = results[i]
-        k, episode, epsilon = plan[len(r.episodes)]
-        x, y, theta = starts[i].tolist()
-        steps = int(task.steps[i])
-        log = EpisodeLog(cfg.stages[k].name, episode, x, y, theta, steps, steps * task.state_s, float(ret[i]),
-                         float(task.distance_m[i]), ENDS[end], epsilon)  # fmt: skip
-        r.episodes.append(log)
-        r.states += log.steps
-        snapshot = episode % cfg.snapshot_every == 0 or episode == len(plan)
-        if snapshot:
-            _snapshot(r, agent, i, episode, runs[i])
-        if progress is not None:
-            progress(i, log, r.states)
-        r.stopped = (stopping or (stop is not None and stop())) and episode < len(plan)
-        if snapshot or r.stopped or savers[i].due():
-            rows = [e.row() for e in r.episodes]
-            savers[i].save(agent.q[i], agent.visits[i], rngs[i], rows, r.states, replay[i])
-        return not r.stopped and episode < len(plan)
-
-    begin([i for i in range(n) if len(results[i].episodes) < len(plan)])
-    groups = _groups(stage, len(tasks))  # learners by stage (sel: a view when all); changes at episode ends
+    book = _Learners(cfgs, runs, resumes, tasks, agent, behaviour, progress, stop)
+    s, a, eps, ret, rngs = book.s, book.a, book.eps, book.ret, book.rngs
+    book.begin(book.unfinished())
+    groups = book.groups()  # (stage, learners, index into per-learner arrays); changes at episode ends
     while groups:
         for k, idx, sel in groups:
-            task = tasks[k]
-            out = task.step(idx, a[sel], rngs)
+            out = tasks[k].step(idx, a[sel], rngs)
             a2 = behaviour.act(agent.q, idx, out.states, eps[sel], rngs)
             agent.update(idx, s[sel], a[sel], out.rewards, out.states, a2, out.terminated, eps[sel])
             ret[sel] += out.rewards
             s[sel], a[sel] = out.states, a2  # easy to overlook
             if out.n_done:
-                more = []
-                for j in np.flatnonzero(out.ends).tolist():
-                    i = int(idx[j])
-                    stage[i] = -1
-                    if finish(i, task, int(out.ends[j])):
-                        more.append(i)
-                    stopping = stopping or results[i].stopped
-                begin(more)
-                groups = _groups(stage, len(tasks))
-    for i, r in enumerate(results):
-        if not plan:
-            _snapshot(r, agent, i, 0, runs[i])
-        r.wall_s = savers[i].wall_s()
-    return results
+                book.end_episodes(tasks[k], idx, out.ends)  # log, snapshot, checkpoint, begin the next
+                groups = book.groups()
+    return book.finish()
+
+
+class _Learners:
+    """The per-learner bookkeeping of ``train_many``: each learner's place in the curriculum, state and
+    next action, return so far, episode log, checkpoints, Generator and failure-replay start poses."""
+
+    def __init__(
+        self,
+        cfgs: Sequence[Config],
+        runs: Sequence[RunDir | None] | None,
+        resumes: Sequence[Checkpoint | None] | None,
+        tasks: list[WallFollowTasks],
+        agent: Learner,
+        behaviour: EpsilonGreedyBehaviour,
+        progress: ManyProgress | None,
+        stop: Callable[[], bool] | None,
+    ) -> None:
+        n = len(cfgs)
+        self.cfg, self.tasks, self.agent, self.behaviour = cfgs[0], tasks, agent, behaviour
+        self.progress, self.stop, self.stopping = progress, stop, False
+        self.runs = list(runs) if runs is not None else [None] * n
+        resumes = list(resumes) if resumes is not None else [None] * n
+        self.plan = list(schedule(self.cfg))  # the same curriculum for every learner
+        self.rngs = [np.random.default_rng(c.seed) for c in cfgs]
+        self.results = [TrainResult(agent.q[i], agent.visits[i]) for i in range(n)]
+        self.replay = [(-1, np.zeros((0, 3))) for _ in range(n)]  # (stage, start poses) of failure replay
+        self.savers = [Checkpointer(c, r, 0.0 if ck is None else ck.wall_s)
+                       for c, r, ck in zip(cfgs, self.runs, resumes, strict=True)]  # fmt: skip
+        self.s, self.a = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)  # state, next action
+        self.stage = np.full(n, -1, dtype=np.int64)  # -1: not in an episode
+        self.eps, self.ret, self.starts = np.zeros(n), np.zeros(n), np.zeros((n, 3))
+        for i, ck in enumerate(resumes):
+            if ck is not None:
+                _restore(ck, agent, i, self.rngs[i], self.results[i])
+                self.replay[i] = (ck.replay_stage, ck.replay_starts)
+            else:  # a run directory always has a checkpoint
+                self.savers[i].save(agent.q[i], agent.visits[i], self.rngs[i], [], 0)
+
+    def unfinished(self) -> list[int]:
+        return [i for i, r in enumerate(self.results) if len(r.episodes) < len(self.plan)]
+
+    def groups(self) -> list[tuple[int, NDArray[np.int64], Any]]:
+        return _groups(self.stage, len(self.tasks))
+
+    def begin(self, learners: list[int]) -> None:
+        """Start each learner's next episode, the learners of each stage together."""
+        for i in learners:
+            self.stage[i], _, self.eps[i] = self.plan[len(self.results[i].episodes)]
+        for k, task in enumerate(self.tasks):
+            idx = np.array([i for i in learners if self.stage[i] == k], dtype=np.int64)
+            if idx.size:
+                self.starts[idx] = [self._start_pose(i, k, task) for i in idx.tolist()]
+                self.s[idx] = task.reset(idx, self.rngs, self.starts[idx])
+                self.agent.begin_episode(idx)  # traces <- 0
+                self.behaviour.restart(idx)
+                self.a[idx] = self.behaviour.act(self.agent.q, idx, self.s[idx], self.eps[idx], self.rngs)
+                self.ret[idx] = 0.0
+
+    def _start_pose(self, i: int, k: int, task: WallFollowTasks) -> NDArray[np.float64]:
+        stage = self.cfg.stages[k]
+        if stage.starts == "failure_replay":
+            if self.replay[i][0] != k:  # entering the stage: probe the greedy policy for its failures
+                self.replay[i] = (k, failure_starts(self.cfg, stage, self.agent.q[i], self.rngs[i]))
+            pool = self.replay[i][1]
+            if len(pool):
+                pose: NDArray[np.float64] = pool[int(self.rngs[i].integers(len(pool)))]
+                return pose
+        sampled: NDArray[np.float64] = task.starts.sample(self.rngs[i], 1)[0]
+        return sampled
+
+    def end_episodes(self, task: WallFollowTasks, idx: NDArray[np.int64], ends: NDArray[np.int8]) -> None:
+        """Log the episodes that ended, snapshot and checkpoint, and begin the learners' next ones."""
+        more = []
+        for j in np.flatnonzero(ends).tolist():
+            i = int(idx[j])
+            self.stage[i] = -1
+            if self._finish(i, task, int(ends[j])):
+                more.append(i)
+        self.begin(more)
+
+    def _finish(self, i: int, task: WallFollowTasks, end: int) -> bool:
+        r, cfg = self.results[i], self.cfg
+        k, episode, epsilon = self.plan[len(r.episodes)]
+        x, y, theta = self.starts[i].tolist()
+        steps = int(task.steps[i])
+        log = EpisodeLog(cfg.stages[k].name, episode, x, y, theta, steps, steps * task.state_s,
+                         float(self.ret[i]), float(task.distance_m[i]), ENDS[end], epsilon)  # fmt: skip
+        r.episodes.append(log)
+        r.states += log.steps
+        snapshot = episode % cfg.snapshot_every == 0 or episode == len(self.plan)
+        if snapshot:
+            _snapshot(r, self.agent, i, episode, self.runs[i])
+        if self.progress is not None:
+            self.progress(i, log, r.states)
+        asked = self.stopping or (self.stop is not None and self.stop())
+        r.stopped = asked and episode < len(self.plan)
+        self.stopping = self.stopping or r.stopped
+        if snapshot or r.stopped or self.savers[i].due():
+            rows = [e.row() for e in r.episodes]
+            self.savers[i].save(
+                self.agent.q[i], self.agent.visits[i], self.rngs[i], rows, r.states, self.replay[i]
+            )
+        return not r.stopped and episode < len(self.plan)
+
+    def finish(self) -> list[TrainResult]:
+        for i, r in enumerate(self.results):
+            if not self.plan:
+                _snapshot(r, self.agent, i, 0, self.runs[i])
+            r.wall_s = self.savers[i].wall_s()
+        return self.results
 
 
 def _groups(stage: NDArray[np.int64], n_stages: int) -> list[tuple[int, NDArray[np.int64], Any]]:
