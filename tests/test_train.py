@@ -17,6 +17,7 @@ from wallfollow.agent.behaviour import EpsilonGreedyBehaviour
 from wallfollow.agent.sarsa import SarsaLambda
 from wallfollow.config import AgentConfig, Config, apply_overrides, load_config
 from wallfollow.encoding import HIGH
+from wallfollow.errors import WallfollowError
 from wallfollow.reward import FORWARD
 from wallfollow.rundir import EPISODE_FIELDS, RunDir, load_q
 from wallfollow.task import END_LOST_WALL, END_STALL, END_TIME, WallFollowTask, WallFollowTasks
@@ -273,3 +274,22 @@ def test_losing_the_wall_terminates(tmp_path: Path) -> None:
     assert last.terminated and not last.truncated and not last.stalled
     assert all(task.encoder.reward_class(s.state) == HIGH for s in steps)
     assert cfg.episode.lost_wall_s - 0.25 <= task.sim_s <= cfg.episode.lost_wall_s
+
+
+def test_four_learners_in_lockstep_equal_four_single_runs(tmp_path: Path) -> None:
+    """``train_many`` on seeds 0-3 writes, for each, the bytes of training that seed alone: episodes.csv,
+    every Q snapshot, the final Q and visit counts."""
+    cfgs = [_tiny("snapshot_every=3", "stages.0.episodes=9", f"seed={seed}") for seed in range(4)]
+    runs = [RunDir.create(tmp_path / f"many{seed}") for seed in range(4)]
+    together = train_module.train_many(cfgs, runs)
+    for seed, (cfg, res) in enumerate(zip(cfgs, together, strict=True)):
+        alone_run, alone = _train_into(tmp_path / f"one{seed}", cfg)
+        assert _run_bytes(runs[seed]) == _run_bytes(alone_run), seed
+        assert res.q.tobytes() == alone.q.tobytes() and res.visits.tobytes() == alone.visits.tobytes()
+        assert res.states == alone.states and len(res.episodes) == 11
+    assert len({r.q.tobytes() for r in together}) == 4  # the seeds really differ
+
+
+def test_train_many_refuses_configs_that_differ_beyond_the_seed() -> None:
+    with pytest.raises(WallfollowError, match="except for the seed"):
+        train_module.train_many([_tiny(), _tiny("agent.gamma=0.9", "seed=1")])
