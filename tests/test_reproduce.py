@@ -82,6 +82,7 @@ def test_reproduce_beyond_adds_the_future_work_section(tmp_path: Path) -> None:
     report = (out / "report.md").read_text(encoding="utf-8")
     assert "## Beyond the paper" in report
     assert "### No reward while turning" in report and "### Failure-replay starts" in report
+    assert report.count("In short, against") == 2
     for sweep in ("no_turn_reward", "failure_replay"):
         assert (out / "beyond" / sweep / "sweep.md").is_file()
         assert f"(beyond/{sweep}/sweep.md)" in report

@@ -44,6 +44,7 @@ IDEAS = (
 )  # fmt: skip
 
 IDEA_NAMES = tuple(idea.sweep for idea in IDEAS)
+LOWER_IS_BETTER = {"stalls_per_100m", "oscillation_per_m", "hallway_oscillation_per_m", "zero_q_share"}
 LABELS = {
     "hallway_oscillation_per_m": "turn switches per m in the top hallway",
     "oscillation_per_m": "turn switches per m",
@@ -101,6 +102,33 @@ def _direction(iv: Interval) -> str:
     return "no clear difference"
 
 
+def idea_summary(idea: Idea, result: SweepResult) -> str:
+    """One sentence: for each variant, on how many (base, measure) pairs it is better or worse than the
+    baseline (better: lower stalls, oscillation and all-zero visits; higher time in band)."""
+    baseline = result.variant_names[0]
+    parts = []
+    for variant in result.variant_names[1:]:
+        better = worse = total = 0
+        for base in result.bases:
+            for world, metric in idea.measures:
+                try:
+                    d = _direction(difference(result, base, variant, baseline, world, metric))
+                except WallfollowError:
+                    continue
+                if d == "not measured":
+                    continue
+                total += 1
+                good = "lower" if metric in LOWER_IS_BETTER else "higher"
+                better += d == good
+                worse += d not in (good, "no clear difference")
+        parts.append(f"*{variant}* is better on {better} and worse on {worse} of {total}")
+    return (
+        f"In short, against *{baseline}* over the {len(result.bases)} base(s) and the measures in the table: "
+        + "; ".join(parts)
+        + " (the others show no clear difference)."
+    )
+
+
 def idea_sentences(idea: Idea, result: SweepResult) -> list[str]:
     """One sentence per (base, variant) against the sweep's baseline, on the idea's measures."""
     baseline = result.variant_names[0]
@@ -145,6 +173,7 @@ def beyond_section(results: list[tuple[Idea, SweepResult]], out: Path, report_di
             "",
         ]
         lines += _summary_table(idea, result)
+        lines += [idea_summary(idea, result), ""]
         lines += [f"- {s}" for s in idea_sentences(idea, result)]
         lines.append("")
     return lines

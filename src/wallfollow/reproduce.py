@@ -215,7 +215,7 @@ def run_trial(trial: Trial, queue: Any = None) -> dict[str, Any]:
         key = f"{episode}-{world}"
         record = {"q": str(run.q_path(episode).name), "episode": episode, "world": world,
                   "starts": trial.evals.starts, "max_s": trial.evals.caps_s[world],
-                  "eval_seed": trial.evals.seed, "metrics": _json_safe(metrics),
+                  "eval_seed": trial.evals.seed, "metrics": json_safe(metrics),
                   "ends": [r.end for r in rollouts]}  # fmt: skip
         atomic_write_text(run.path / "eval" / f"{key}.json", json.dumps(record, indent=2) + "\n")
         save_rollouts(run.path / "eval" / f"{key}.npz", rollouts)
@@ -226,7 +226,7 @@ def run_trial(trial: Trial, queue: Any = None) -> dict[str, Any]:
             "states": result.states}  # fmt: skip
 
 
-def _json_safe(metrics: dict[str, Any]) -> dict[str, Any]:
+def json_safe(metrics: dict[str, Any]) -> dict[str, Any]:
     """NaN and infinities as null, so the file is strict JSON."""
     return {k: None if isinstance(v, float) and not math.isfinite(v) else v for k, v in metrics.items()}
 

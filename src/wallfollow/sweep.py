@@ -19,7 +19,6 @@ OUT/
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import itertools
 import json
 import math
@@ -35,6 +34,7 @@ from typing import Any
 
 import tomli_w
 
+from wallfollow.checkpoint import config_sha256
 from wallfollow.claims import Interval
 from wallfollow.config import (
     BUILTIN_CONFIGS,
@@ -43,7 +43,6 @@ from wallfollow.config import (
     apply_overrides,
     load_config,
     to_dict,
-    to_toml,
     validate,
 )
 from wallfollow.errors import WallfollowError
@@ -443,11 +442,6 @@ class TrialSpec:
         }
 
 
-def config_sha256(cfg: Config) -> str:
-    """SHA-256 of the resolved config's TOML: what decides whether a seed is already done."""
-    return hashlib.sha256(to_toml(cfg).encode("utf-8")).hexdigest()
-
-
 def run_trial(spec: TrialSpec) -> list[dict[str, Any]]:
     """Train the trial's seeds in lockstep (one ``train_many``), evaluate each final Q greedily in every
     world, write each seed's ``result.json``; returns the records as written, in seed order."""
@@ -456,7 +450,7 @@ def run_trial(spec: TrialSpec) -> list[dict[str, Any]]:
     from wallfollow import __version__
     from wallfollow.agent.policy import GreedyPolicy
     from wallfollow.evaluate import clean_follower, evaluate_policy, rollout_metrics, wall_line_points
-    from wallfollow.reproduce import _json_safe, extra_metrics, hospital_doors
+    from wallfollow.reproduce import extra_metrics, hospital_doors, json_safe
     from wallfollow.rundir import RunDir
     from wallfollow.sim.maps import load_map
 
@@ -498,7 +492,7 @@ def run_trial(spec: TrialSpec) -> list[dict[str, Any]]:
             m: dict[str, Any] = dict(rollout_metrics(rollouts, result.q, lines[label]))
             m.update(extra_metrics(world, rollouts, doors))
             m["clean_follower"] = clean_follower(rollouts)
-            metrics[label] = _json_safe(m)
+            metrics[label] = json_safe(m)
         record = {
             "base": spec.base,
             "variant": spec.variant,
