@@ -186,7 +186,7 @@ def scan(
             out[n, b] = min(t * res, max_range_m)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)  # not inlined: classify and step_and_classify share one compiled copy
 def _classify_one(
     free: np.ndarray,
     res: float,
