@@ -54,12 +54,6 @@ class Steps:
     terminated: NDArray[np.bool_]  # stall or wall lost: no bootstrapping
     n_done: int = 0  # how many episodes ended
 
-    @property
-    def done(self) -> NDArray[np.bool_]:
-        """The episode ended (terminated or truncated at the time cap)."""
-        out: NDArray[np.bool_] = self.ends != RUNNING
-        return out
-
 
 def action_commands(cfg: Config) -> NDArray[np.float64]:
     """(3, 2) table of (v [m/s], omega [rad/s]) for forward, turn left, turn right."""

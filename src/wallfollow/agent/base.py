@@ -43,11 +43,6 @@ class Learner(Protocol):
         ...
 
 
-def rows(learners: IndexArray, n_learners: int) -> slice | IndexArray:
-    """An index for ``learners`` into the leading axis: a slice (a view, no copy) when it is all of them."""
-    return slice(None) if learners.size == n_learners else learners
-
-
 _STEP_NAMES = ("s", "a", "r", "s2", "a2", "terminal", "epsilon")
 
 
