@@ -340,3 +340,14 @@ def test_train_seeds_bad_spec_and_existing_dirs(tmp_path: Path, capsys: pytest.C
     rc = main(["train", *_set_args(TINY_SETS), "--seeds", "0-2", "--out", str(tmp_path / "y"), "--quiet"])
     assert_one_line_error(rc, capsys.readouterr().err, "seed-1")
     assert sorted(p.name for p in (tmp_path / "y").iterdir()) == ["seed-1"]  # nothing else created
+
+
+def test_a_curriculum_of_no_episodes_still_writes_its_q(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The hand-written rule needs no training: zero episodes still give a run with its (rule) Q table."""
+    sets = ["agent.algorithm=hand_written", "stages.0.episodes=0", "stages.1.episodes=0"]
+    assert main(["train", *_set_args(sets), "--out", str(tmp_path / "rule"), "--quiet"]) == 0
+    assert "trained 0 episodes" in capsys.readouterr().out
+    with np.load(tmp_path / "rule" / "q" / "00000.npz") as data:
+        assert (data["q"].sum(axis=1) == 1.0).all()  # one 1 per state: the rule

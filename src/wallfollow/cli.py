@@ -264,10 +264,11 @@ def _run_train(args: argparse.Namespace) -> int:
     jobs = _train_jobs(args)
     totals = [sum(st.episodes for st in job.cfg.stages) for job in jobs]
     done = [0 if job.resume is None else job.resume.episodes_done for job in jobs]
-    jobs = [job for job, t, d in zip(jobs, totals, done, strict=True) if d < t]
-    if not jobs:
-        print(f"{args.resume} is already finished; nothing to resume")
-        return EXIT_OK
+    if args.resume is not None:  # finished runs have nothing left to do
+        jobs = [job for job, t, d in zip(jobs, totals, done, strict=True) if d < t]
+        if not jobs:
+            print(f"{args.resume} is already finished; nothing to resume")
+            return EXIT_OK
     for job in jobs:
         job.run.write_meta(job.meta)
     total, initial = sum(totals), sum(done)
