@@ -293,3 +293,15 @@ def test_four_learners_in_lockstep_equal_four_single_runs(tmp_path: Path) -> Non
 def test_train_many_refuses_configs_that_differ_beyond_the_seed() -> None:
     with pytest.raises(WallfollowError, match="except for the seed"):
         train_module.train_many([_tiny(), _tiny("agent.gamma=0.9", "seed=1")])
+
+
+def test_noisy_laser_training_is_seeded_and_batches_exactly() -> None:
+    """With range noise each learner's noise comes from its own Generator: three seeds in lockstep equal
+    three single runs, and the noise does change what is learned."""
+    noisy = [_tiny("laser.noise_std_m=0.05", f"seed={seed}") for seed in range(3)]
+    together = train_module.train_many(noisy)
+    for cfg, res in zip(noisy, together, strict=True):
+        alone = train(cfg)
+        assert res.q.tobytes() == alone.q.tobytes()
+        assert [e.row() for e in res.episodes] == [e.row() for e in alone.episodes]
+    assert together[0].q.tobytes() != train(_tiny("seed=0")).q.tobytes()
