@@ -36,12 +36,12 @@ class Interval:
         x = np.array([v for v in values if math.isfinite(v)], dtype=np.float64)
         if x.size == 0:
             return cls(math.nan, math.nan, math.nan, 0)
-        mean = float(x.mean())
         if x.size < 2:
-            return cls(mean, -math.inf, math.inf, 1)
-        from scipy import stats
+            return cls(float(x[0]), -math.inf, math.inf, 1)
+        from wallfollow.plots import mean_ci  # the one t interval of the project
 
-        half = float(stats.t.ppf(0.975, x.size - 1) * x.std(ddof=1) / math.sqrt(x.size))
+        m, h = mean_ci(x)
+        mean, half = float(m), float(h)
         return cls(mean, mean - half, mean + half, int(x.size))
 
     @classmethod
