@@ -20,9 +20,9 @@ from wallfollow.agent.q_learning import QLearning, WatkinsQ
 from wallfollow.agent.sarsa import SarsaLambda
 from wallfollow.agent.true_online import TrueOnlineSarsa
 from wallfollow.config import ALGORITHMS, TRACE_KINDS, AgentConfig, Config, EncoderConfig, apply_overrides
-from wallfollow.encoding import GOOD, HIGH, LOW, StateEncoder
 from wallfollow.errors import WallfollowError
-from wallfollow.reward import FORWARD, LEFT, RIGHT
+from wallfollow.task.encoding import GOOD, HIGH, LOW, StateEncoder
+from wallfollow.task.reward import FORWARD, LEFT, RIGHT
 
 ALPHA, GAMMA, LAM = 0.5, 0.5, 0.5  # gamma * lambda = 0.25: most hand values are exact binary fractions
 ONE = np.zeros(1, dtype=np.int64)  # learner 0 of one
@@ -465,7 +465,7 @@ def test_hand_written_needs_the_papers_four_regions() -> None:
 def test_hand_written_follows_the_small_room_wall() -> None:
     """Greedy in the rule's table, three 60 s rollouts in the small room: no stall, and the reward region
     GOOD most of the time (10 rollouts of 120 s measured 0.89 when the rule was written)."""
-    from wallfollow.evaluate import evaluate_policy
+    from wallfollow.run.evaluate import evaluate_policy
 
     cfg = Config()
     q = rule_table(StateEncoder(cfg.encoder))

@@ -10,7 +10,7 @@ import sys
 import numpy as np
 import pytest
 
-from wallfollow.bench import METRICS, format_bench, random_free_poses, run_bench
+from wallfollow.app.bench import METRICS, format_bench, random_free_poses, run_bench
 from wallfollow.sim.maps import load_map
 
 KEYS = {key for key, _ in METRICS}
@@ -59,7 +59,7 @@ def test_bench_cli_json() -> None:
         [
             sys.executable,
             "-m",
-            "wallfollow.cli",
+            "wallfollow.app.cli",
             "bench",
             "--json",
             "--rounds",
@@ -85,7 +85,7 @@ def test_bench_cli_json() -> None:
 
 
 def test_learning_bench_reports_learners_realtime_factor() -> None:
-    from wallfollow.bench_learning import run_learning_bench
+    from wallfollow.app.bench_learning import run_learning_bench
 
     out = run_learning_bench(n_learners=8, rounds=1, episodes=1)
     for key in ("learners8_robot_states_per_s", "learners8_realtime_factor"):

@@ -8,7 +8,7 @@ from typing import Any
 
 import pytest
 
-from wallfollow.claims import (
+from wallfollow.experiments.claims import (
     INCONCLUSIVE,
     NOT_MEASURED,
     NOT_REPRODUCED,

@@ -14,9 +14,9 @@ import pytest
 from PIL import Image
 
 from tests.conftest import assert_one_line_error
-from wallfollow.cli import main
+from wallfollow.app.cli import main
 from wallfollow.config import apply_overrides, load_config
-from wallfollow.rundir import EPISODE_FIELDS
+from wallfollow.run.rundir import EPISODE_FIELDS
 
 TINY_SETS = ["stages.0.episodes=3", "stages.1.episodes=1", "stages.1.max_episode_s=10"]
 ENDS = {"stall", "lost_wall", "time"}
@@ -32,7 +32,7 @@ def _train_args(out: Path, *extra: str) -> list[str]:
 
 def _cli(*args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        [sys.executable, "-m", "wallfollow.cli", *args], capture_output=True, text=True, timeout=300
+        [sys.executable, "-m", "wallfollow.app.cli", *args], capture_output=True, text=True, timeout=300
     )
 
 

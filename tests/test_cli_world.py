@@ -13,8 +13,8 @@ from numpy.typing import NDArray
 from PIL import Image
 
 from tests.conftest import assert_one_line_error
-from wallfollow import __version__
-from wallfollow.cli import main
+from wallfollow.app.cli import main
+from wallfollow.version import __version__
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 WORLD_KEYS = {
@@ -34,7 +34,7 @@ WORLD_KEYS = {
 
 def _cli(*args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        [sys.executable, "-m", "wallfollow.cli", *args], capture_output=True, text=True, timeout=120
+        [sys.executable, "-m", "wallfollow.app.cli", *args], capture_output=True, text=True, timeout=120
     )
 
 

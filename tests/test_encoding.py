@@ -7,8 +7,8 @@ import pytest
 from numpy.typing import NDArray
 
 from wallfollow.config import EncoderConfig
-from wallfollow.encoding import GOOD, HIGH, LOW, StateEncoder
 from wallfollow.sim.laser import LaserSpec
+from wallfollow.task.encoding import GOOD, HIGH, LOW, StateEncoder
 
 FAR_M = 5.0  # HIGH everywhere
 SHORT_M = 0.3  # LOW

@@ -17,11 +17,11 @@ from gymnasium.vector import AutoresetMode, SyncVectorEnv
 import wallfollow  # noqa: F401  registers the env
 from wallfollow.agent.behaviour import EpsilonGreedyBehaviour
 from wallfollow.agent.sarsa import SarsaLambda
+from wallfollow.app.env import WallFollowEnv, WallFollowVectorEnv, default_max_episode_steps
+from wallfollow.app.envs import ENV_ID, PAPER_MAX_EPISODE_STEPS
 from wallfollow.config import EncoderConfig, load_config
-from wallfollow.env import WallFollowEnv, WallFollowVectorEnv, default_max_episode_steps
-from wallfollow.envs import ENV_ID, PAPER_MAX_EPISODE_STEPS
 from wallfollow.errors import WallfollowError
-from wallfollow.reward import FORWARD
+from wallfollow.task.reward import FORWARD
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")  # check_env may open the human render mode
 os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
@@ -35,7 +35,7 @@ def test_registered_time_cap_is_the_paper_configs() -> None:
 def test_import_wallfollow_registers_without_loading_the_env_or_numba() -> None:
     code = (
         "import sys, gymnasium, wallfollow; assert 'wallfollow/WallFollow-v0' in gymnasium.registry; "
-        "print('numba' in sys.modules, 'wallfollow.env' in sys.modules)"
+        "print('numba' in sys.modules, 'wallfollow.app.env' in sys.modules)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["False", "False"]

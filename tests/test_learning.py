@@ -10,8 +10,9 @@ import pytest
 
 from wallfollow.agent.policy import GreedyPolicy
 from wallfollow.config import Config, apply_overrides, load_config
-from wallfollow.evaluate import clean_follower, evaluate_policy
-from wallfollow.train import TrainResult, train_many
+from wallfollow.run.evaluate import evaluate_policy
+from wallfollow.run.metrics import clean_follower
+from wallfollow.run.train import TrainResult, train_many
 
 SEEDS = range(5)
 

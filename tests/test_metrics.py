@@ -8,19 +8,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from wallfollow.evaluate import (
-    FORWARD,
-    TURN_LEFT,
-    TURN_RIGHT,
-    Rollout,
+from wallfollow.run.evaluate import Rollout, load_trajectories, save_rollouts
+from wallfollow.run.metrics import (
+    OFFICE_TOP_ROOMS,
     coverage,
-    load_trajectories,
+    door_crossings,
+    extra_metrics,
     rollout_metrics,
-    save_rollouts,
     turn_switches,
     wall_line_points,
 )
-from wallfollow.reproduce import OFFICE_TOP_ROOMS, door_crossings, extra_metrics
+from wallfollow.task.reward import FORWARD
+from wallfollow.task.reward import LEFT as TURN_LEFT
+from wallfollow.task.reward import RIGHT as TURN_RIGHT
 
 GOOD_STATE = 1 + 3 * 2 + 9 * 2 + 27 * 1  # R1 GOOD, R2 HIGH, R3 HIGH, R4 (the reward region) GOOD
 STATE_S = 0.25

@@ -6,9 +6,14 @@ from pathlib import Path
 
 import numpy as np
 
-from wallfollow.cli import main
-from wallfollow.plots import plot_learning_curves, plot_trajectories, plot_value_function, state_grid
-from wallfollow.rundir import RunDir
+from wallfollow.app.cli import main
+from wallfollow.experiments.plots import (
+    plot_learning_curves,
+    plot_trajectories,
+    plot_value_function,
+    state_grid,
+)
+from wallfollow.run.rundir import RunDir
 from wallfollow.sim.maps import load_map
 
 PNG = b"\x89PNG\r\n\x1a\n"

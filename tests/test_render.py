@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 import wallfollow  # noqa: F401  registers the env
-from wallfollow.env import WallFollowEnv
-from wallfollow.envs import ENV_ID
-from wallfollow.render import (
+from wallfollow.app.env import WallFollowEnv
+from wallfollow.app.envs import ENV_ID
+from wallfollow.app.render import (
     BODY,
     CLASS_COLOURS,
     REGION_COLOURS,
@@ -21,7 +21,7 @@ from wallfollow.render import (
     palette_rgb,
     to_palette,
 )
-from wallfollow.reward import FORWARD
+from wallfollow.task.reward import FORWARD
 
 
 def test_rgb_array_frames_have_the_map_shape_and_follow_the_robot() -> None:

@@ -10,15 +10,15 @@ from typing import Any
 import numpy as np
 import pytest
 
-import wallfollow.train as train_module
+import wallfollow.run.train as train_module
 from wallfollow.agent.policy import GreedyPolicy
-from wallfollow.checkpoint import load_checkpoint
 from wallfollow.config import Config, StageConfig, apply_overrides, load_config
-from wallfollow.evaluate import rollout
-from wallfollow.replay import failure_starts
-from wallfollow.rundir import RunDir
-from wallfollow.task import WallFollowTask
-from wallfollow.train import train, train_many
+from wallfollow.run.checkpoint import load_checkpoint
+from wallfollow.run.evaluate import rollout
+from wallfollow.run.replay import failure_starts
+from wallfollow.run.rundir import RunDir
+from wallfollow.run.train import train, train_many
+from wallfollow.task.task import WallFollowTask
 
 SETS = ["stages.0.episodes=8", "stages.1.episodes=1", "stages.1.max_episode_s=20", "snapshot_every=4"]
 REPLAY = StageConfig("replay", "small_room", 6, 0.1, 10.0, "failure_replay", 4, 30.0, 2.0)

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from wallfollow.cli import main
+from wallfollow.app.cli import main
 
 TINY = ["stages.0.episodes=10", "stages.1.episodes=2", "snapshot_every=5", "stages.1.max_episode_s=20",
         "stages.0.max_episode_s=20"]  # fmt: skip

@@ -15,11 +15,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from wallfollow.checkpoint import CHECKPOINT_VERSION, check_episodes_file, load_checkpoint
-from wallfollow.cli import main
+from wallfollow.app.cli import main
 from wallfollow.config import Config, apply_overrides, load_config
-from wallfollow.rundir import RunDir, load_q
-from wallfollow.train import train
+from wallfollow.run.checkpoint import CHECKPOINT_VERSION, check_episodes_file, load_checkpoint
+from wallfollow.run.rundir import RunDir, load_q
+from wallfollow.run.train import train
 
 KILL_SETS = [
     "stages.0.episodes=400", "stages.1.episodes=4", "stages.1.max_episode_s=60", "checkpoint_every_s=0.05",
@@ -32,7 +32,7 @@ def _set_args(sets: list[str]) -> list[str]:
 
 
 def _cmd(*args: str) -> list[str]:
-    return [sys.executable, "-m", "wallfollow.cli", *args]
+    return [sys.executable, "-m", "wallfollow.app.cli", *args]
 
 
 def _train_cmd(out: Path, sets: list[str]) -> list[str]:

@@ -7,8 +7,8 @@ import itertools
 import pytest
 
 from wallfollow.config import EncoderConfig, RewardConfig
-from wallfollow.encoding import GOOD, HIGH, LOW, StateEncoder
-from wallfollow.reward import FORWARD, LEFT, RIGHT, reward, reward_table
+from wallfollow.task.encoding import GOOD, HIGH, LOW, StateEncoder
+from wallfollow.task.reward import FORWARD, LEFT, RIGHT, reward, reward_table
 
 PAPER = RewardConfig()
 NO_TURN = RewardConfig(variant="no_turn_reward")

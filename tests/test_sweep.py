@@ -10,12 +10,12 @@ from typing import Any
 
 import pytest
 
-import wallfollow.train
+import wallfollow.run.train
 from tests.conftest import assert_one_line_error
-from wallfollow.cli import main
+from wallfollow.app.cli import main
 from wallfollow.config import StageConfig
 from wallfollow.errors import WallfollowError
-from wallfollow.sweep import load_sweep, run_sweep, seed_ranges, slugify
+from wallfollow.experiments.sweep import load_sweep, run_sweep, seed_ranges, slugify
 
 TINY = [
     "stages.0.episodes=10",
@@ -106,13 +106,13 @@ def test_done_seeds_are_not_run_again(pooled: tuple[Path, Path], monkeypatch: py
     before = outputs(out)
     mtimes = {p: p.stat().st_mtime_ns for p in out.glob("*/*/seed-*/**/*")}
     trained: list[list[int]] = []
-    real = wallfollow.train.train_many
+    real = wallfollow.run.train.train_many
 
     def counting(cfgs: Any, *args: Any, **kwargs: Any) -> Any:
         trained.append([c.seed for c in cfgs])
         return real(cfgs, *args, **kwargs)
 
-    monkeypatch.setattr("wallfollow.sweep.train_many", counting)
+    monkeypatch.setattr("wallfollow.experiments.sweep.train_many", counting)
     result = run_sweep(load_sweep(path), out, jobs=1, show_progress=False)
     assert (result.trained, result.skipped, trained) == (0, 8, [])
     assert {p: p.stat().st_mtime_ns for p in mtimes} == mtimes

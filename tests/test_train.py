@@ -12,16 +12,16 @@ import numpy as np
 import pytest
 from PIL import Image
 
-import wallfollow.train as train_module
+import wallfollow.run.train as train_module
 from wallfollow.agent.behaviour import EpsilonGreedyBehaviour
 from wallfollow.agent.sarsa import SarsaLambda
 from wallfollow.config import AgentConfig, Config, apply_overrides, load_config
-from wallfollow.encoding import HIGH
 from wallfollow.errors import WallfollowError
-from wallfollow.reward import FORWARD
-from wallfollow.rundir import EPISODE_FIELDS, RunDir, load_q
-from wallfollow.task import END_LOST_WALL, END_STALL, END_TIME, WallFollowTask, WallFollowTasks
-from wallfollow.train import TrainResult, train
+from wallfollow.run.rundir import EPISODE_FIELDS, RunDir, load_q
+from wallfollow.run.train import TrainResult, train
+from wallfollow.task.encoding import HIGH
+from wallfollow.task.reward import FORWARD
+from wallfollow.task.task import END_LOST_WALL, END_STALL, END_TIME, WallFollowTask, WallFollowTasks
 
 ENDS = {END_STALL, END_LOST_WALL, END_TIME}
 TINY = ["stages.0.episodes=5", "stages.1.episodes=2", "stages.1.max_episode_s=20"]

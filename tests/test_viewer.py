@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from wallfollow.cli import main
+from wallfollow.app.cli import main
+from wallfollow.app.render import STRIP_PX
 from wallfollow.config import load_config
-from wallfollow.render import STRIP_PX
 
 pygame = pytest.importorskip("pygame")
-from wallfollow.viewer import SPEEDS, Viewer, record, run_window  # noqa: E402
+from wallfollow.app.viewer import SPEEDS, Viewer, record, run_window  # noqa: E402
 
 
 @pytest.fixture(autouse=True)

@@ -19,8 +19,9 @@ import numpy as np
 
 from wallfollow.agent.policy import GreedyPolicy
 from wallfollow.config import apply_overrides, load_config
-from wallfollow.evaluate import clean_follower, evaluate_policy
-from wallfollow.train import train_many
+from wallfollow.run.evaluate import evaluate_policy
+from wallfollow.run.metrics import clean_follower
+from wallfollow.run.train import train_many
 
 
 def main() -> None:

@@ -2,6 +2,5 @@
 
 from __future__ import annotations
 
-__version__ = "0.1.0"
-
-from wallfollow import envs as _envs  # noqa: F401  registers wallfollow/WallFollow-v0 (cheap)
+from wallfollow.app import envs as _envs  # noqa: F401  registers wallfollow/WallFollow-v0 (cheap)
+from wallfollow.version import __version__ as __version__

@@ -401,3 +401,18 @@ def apply_overrides(cfg: Config, overrides: list[str]) -> Config:
         if isinstance(w, str) and w not in BUILTIN_WORLDS and Path(w).is_file() and not Path(w).is_absolute():
             st["world"] = str(Path(w).resolve())
     return validate(_from_dict(Config, data))
+
+
+def parse_seeds(spec: str) -> list[int]:
+    """``0-99`` / ``0,3,10-19`` -> sorted distinct seeds; a bad spec names itself."""
+    seeds: set[int] = set()
+    try:
+        for part in spec.split(","):
+            lo, _, hi = part.strip().partition("-")
+            first, last = int(lo), int(hi) if hi else int(lo)
+            if first < 0 or last < first:
+                raise ValueError
+            seeds.update(range(first, last + 1))
+    except ValueError:
+        raise WallfollowError(f"--seeds: {spec!r} is not a list of seeds like 0-99 or 0,3,10-19") from None
+    return sorted(seeds)

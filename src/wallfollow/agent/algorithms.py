@@ -9,7 +9,7 @@ from wallfollow.agent.q_learning import QLearning, WatkinsQ
 from wallfollow.agent.sarsa import SarsaLambda
 from wallfollow.agent.true_online import TrueOnlineSarsa
 from wallfollow.config import ALGORITHMS, AgentConfig
-from wallfollow.encoding import StateEncoder
+from wallfollow.task.encoding import StateEncoder
 
 __all__ = ["ALGORITHMS", "make_learner"]
 

@@ -14,7 +14,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from wallfollow import _kernels
+from wallfollow.agent import _kernels
 
 BLOCK = 64  # steps per block of uniforms
 

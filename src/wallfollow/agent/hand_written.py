@@ -6,8 +6,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wallfollow.agent.base import FloatArray, IndexArray
-from wallfollow.encoding import GOOD, HIGH, LOW, StateEncoder
-from wallfollow.reward import FORWARD, LEFT, RIGHT
+from wallfollow.task.encoding import GOOD, HIGH, LOW, StateEncoder
+from wallfollow.task.reward import FORWARD, LEFT, RIGHT
 
 
 def rule_action(r1: int, r2: int, r3: int, r4: int) -> int:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from wallfollow import _kernels
+from wallfollow.agent import _kernels
 from wallfollow.agent.base import FloatArray, IndexArray, check_step
 from wallfollow.agent.traces import check_trace_kind, trace_code
 

@@ -10,8 +10,8 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import NDArray
 
-from wallfollow import _kernels
 from wallfollow.errors import WallfollowError
+from wallfollow.sim import _kernels
 from wallfollow.sim.grid import OccupancyGrid
 
 FloatArray = NDArray[np.float64]

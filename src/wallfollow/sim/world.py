@@ -7,8 +7,8 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from wallfollow import _kernels
 from wallfollow.errors import WallfollowError
+from wallfollow.sim import _kernels
 from wallfollow.sim.grid import OccupancyGrid
 from wallfollow.sim.laser import LaserSpec, RangeRegions
 from wallfollow.sim.robot import RobotModel

@@ -18,7 +18,7 @@ from typing import Any
 
 from wallfollow.config import apply_overrides, load_config
 from wallfollow.errors import WallfollowError
-from wallfollow.train import train_many
+from wallfollow.run.train import train_many
 
 
 def run_learning_bench(n_learners: int = 1000, rounds: int = 3, episodes: int = 3) -> dict[str, Any]:

@@ -15,9 +15,9 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
-from wallfollow.claims import Interval
 from wallfollow.errors import WallfollowError
-from wallfollow.sweep import SweepResult, load_sweep, run_sweep
+from wallfollow.experiments.claims import Interval
+from wallfollow.experiments.sweep import SweepResult, load_sweep, run_sweep
 
 
 @dataclass(frozen=True)

@@ -15,12 +15,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wallfollow.agent.policy import GreedyPolicy
+from wallfollow.app.env import RENDER_FPS, WallFollowEnv
+from wallfollow.app.render import RGBArray, palette_rgb, to_palette
 from wallfollow.config import Config
-from wallfollow.encoding import CLASS_NAMES
-from wallfollow.env import RENDER_FPS, WallFollowEnv
 from wallfollow.errors import WallfollowError
-from wallfollow.render import RGBArray, palette_rgb, to_palette
-from wallfollow.reward import ACTION_NAMES
+from wallfollow.task.encoding import CLASS_NAMES
+from wallfollow.task.reward import ACTION_NAMES
 
 SPEEDS = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0)  # multiples of real time
 VIDEO_SUFFIXES = (".gif", ".mp4")

@@ -8,7 +8,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from wallfollow.plots import _figure, _save
+from wallfollow.experiments.plots import _figure, _save
 
 
 def plot_metric(
@@ -68,7 +68,7 @@ def plot_comparison(
 ) -> list[Path]:
     """``out_dir/METRIC-WORLD.png`` for every (metric, axis label) in ``metrics`` and every world of a
     sweep's aggregate ``table`` (``sweep.aggregate``); returns the files written."""
-    from wallfollow.sweep import slugify
+    from wallfollow.experiments.sweep import slugify
 
     bases = list(table["bases"])
     variants = [v["name"] for v in table["variants"]]

@@ -15,8 +15,8 @@ def register() -> None:
         return
     gymnasium.register(
         id=ENV_ID,
-        entry_point="wallfollow.env:WallFollowEnv",
-        vector_entry_point="wallfollow.env:WallFollowVectorEnv",
+        entry_point="wallfollow.app.env:WallFollowEnv",
+        vector_entry_point="wallfollow.app.env:WallFollowVectorEnv",
         max_episode_steps=PAPER_MAX_EPISODE_STEPS,
     )
 

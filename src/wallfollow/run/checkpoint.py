@@ -43,7 +43,7 @@ from numpy.typing import NDArray
 
 from wallfollow.config import Config, to_toml
 from wallfollow.errors import WallfollowError
-from wallfollow.rundir import EPISODE_FIELDS, RunDir, episodes_csv_bytes, save_npz
+from wallfollow.run.rundir import EPISODE_FIELDS, RunDir, episodes_csv_bytes, save_npz
 
 CHECKPOINT_VERSION = 2
 _SCALARS = {

@@ -26,7 +26,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from wallfollow.config import Config, apply_overrides, load_config, to_toml
 from wallfollow.errors import WallfollowError
@@ -34,12 +33,6 @@ from wallfollow.errors import WallfollowError
 CONFIGS = ("paper", "robust")
 DEFAULT_CAPS_S = {"small_room": 120.0, "office": 300.0, "hospital": 300.0}
 
-# The two top rooms of office, in world coordinates [m] (map coordinates of tools/draw_worlds.py's
-# _office minus half the 20 x 14 m size): room A clear x 0.2..6.5, room B clear x 13.5..19.8, both
-# y 10.32..13.8 in map coordinates, either side of the narrow top hallway.
-OFFICE_TOP_ROOMS = ((-9.8, 3.32, -3.5, 6.8), (3.5, 3.32, 9.8, 6.8))  # (x0, y0, x1, y1)
-# The narrow top hallway of office: clear x 6.62..13.38, y 12.2..13.8 in map coordinates.
-OFFICE_HALLWAY = (-3.38, 5.2, 3.38, 6.8)
 METRIC_NAMES = (
     "time_in_band", "stalls_per_100m", "mean_survival_s", "coverage", "mean_speed_mps", "distance_m",
     "oscillation_per_m", "states_visited", "zero_q_share",
@@ -94,97 +87,24 @@ def check_plan(cfg: Config) -> None:
 
 
 # ---------------------------------------------------------------------------------------------------------
-# claim-specific measures
-
-
-def _in_rect(xy: NDArray[np.float64], rect: tuple[float, float, float, float]) -> NDArray[np.bool_]:
-    x0, y0, x1, y1 = rect
-    inside: NDArray[np.bool_] = (xy[:, 0] >= x0) & (xy[:, 0] <= x1) & (xy[:, 1] >= y0) & (xy[:, 1] <= y1)
-    return inside
-
-
-def hospital_doors() -> list[tuple[float, float, float, bool]]:
-    """(x, y, width, along_x) in world coordinates [m] of hospital's doors, from the shipped doors file.
-
-    ``sim/worlds/hospital.doors.json`` is written by ``tools/draw_worlds.py`` with the bitmap.
-    """
-    text = resources.files("wallfollow").joinpath("sim", "worlds", "hospital.doors.json").read_text("utf-8")
-    return [(d["x_m"], d["y_m"], d["width_m"], bool(d["along_x"])) for d in json.loads(text)["doors"]]
-
-
-def door_crossings(xy: NDArray[np.float64], doors: Sequence[tuple[float, float, float, bool]]) -> int:
-    """Times the path ``xy`` (n, 2) crosses a door's gap (the wall's centre line within the opening)."""
-    n = 0
-    for x, y, width, along_x in doors:
-        a, b = (xy[:, 1] - y, xy[:, 0]) if along_x else (xy[:, 0] - x, xy[:, 1])
-        centre = x if along_x else y
-        cross = np.nonzero(np.sign(a[:-1]) * np.sign(a[1:]) < 0)[0]
-        if cross.size:
-            t = a[cross] / (a[cross] - a[cross + 1])
-            at = b[cross] + t * (b[cross + 1] - b[cross])
-            n += int(np.count_nonzero(np.abs(at - centre) <= width / 2))
-    return n
-
-
-def _region_motion(
-    rollouts: list[Any], rect: tuple[float, float, float, float], inside: bool
-) -> tuple[float, float]:
-    """(turn switches per metre, speed [m/s]) over the steps that start inside (or outside) ``rect``."""
-    from wallfollow.evaluate import turn_switches
-
-    switches, dist, steps, state_s = 0, 0.0, 0, 0.25
-    for r in rollouts:
-        xy = r.poses[:, :2]
-        mask = _in_rect(xy[:-1], rect) == inside
-        seg = np.hypot(*(xy[1:] - xy[:-1]).T)
-        switches += turn_switches(r.actions[mask])
-        dist += float(seg[mask].sum())
-        steps += int(mask.sum())
-        state_s = r.state_s
-    return (switches / dist if dist > 0 else math.nan, dist / (steps * state_s) if steps else math.nan)
-
-
-def extra_metrics(
-    world: str, rollouts: list[Any], doors: Sequence[tuple[float, float, float, bool]] | None
-) -> dict[str, float]:
-    out: dict[str, float] = {}
-    if world == "office":
-        # only rollouts that start outside both top rooms can enter one
-        outside = [
-            r for r in rollouts if not any(_in_rect(r.poses[:1, :2], room).any() for room in OFFICE_TOP_ROOMS)
-        ]
-        entered = [any(_in_rect(r.poses[:, :2], room).any() for room in OFFICE_TOP_ROOMS) for r in outside]
-        out["top_room_entry_share"] = float(np.mean(entered)) if entered else math.nan
-        out["hallway_oscillation_per_m"], out["hallway_speed_mps"] = _region_motion(
-            rollouts, OFFICE_HALLWAY, True
-        )
-        out["elsewhere_oscillation_per_m"], out["elsewhere_speed_mps"] = _region_motion(
-            rollouts, OFFICE_HALLWAY, False
-        )
-    if world == "hospital" and doors is not None:
-        passages = [door_crossings(r.poses[:, :2], doors) for r in rollouts]
-        out["door_passage_share"] = float(np.mean([p > 0 for p in passages]))
-        out["door_passages"] = float(np.mean(passages))
-    return out
-
-
-# ---------------------------------------------------------------------------------------------------------
 # one trial
 
 
 def run_trial(trial: Trial, queue: Any = None) -> dict[str, Any]:
     """Train, evaluate, write ``eval/*``; returns {"config", "seed", "evals": {"EP-WORLD": metrics}}."""
     from wallfollow.agent.policy import GreedyPolicy
-    from wallfollow.evaluate import (
+    from wallfollow.run.evaluate import evaluate_policy, save_rollouts
+    from wallfollow.run.metrics import (
         clean_follower,
-        evaluate_policy,
+        extra_metrics,
+        hospital_doors,
+        json_safe,
         rollout_metrics,
-        save_rollouts,
         wall_line_points,
     )
-    from wallfollow.rundir import RunDir, atomic_write_text, load_q
+    from wallfollow.run.rundir import RunDir, atomic_write_text, load_q
+    from wallfollow.run.train import EpisodeLog, train
     from wallfollow.sim.maps import load_map
-    from wallfollow.train import EpisodeLog, train
 
     cfg = resolve_config(trial.config, trial.overrides, trial.seed)
     meta = {"config": cfg.name, "seed": cfg.seed, "python": platform.python_version(), "by": "reproduce"}
@@ -226,11 +146,6 @@ def run_trial(trial: Trial, queue: Any = None) -> dict[str, Any]:
             "states": result.states}  # fmt: skip
 
 
-def json_safe(metrics: dict[str, Any]) -> dict[str, Any]:
-    """NaN and infinities as null, so the file is strict JSON."""
-    return {k: None if isinstance(v, float) and not math.isfinite(v) else v for k, v in metrics.items()}
-
-
 # ---------------------------------------------------------------------------------------------------------
 # the job
 
@@ -253,7 +168,7 @@ def reproduce(
     evals = evals if evals is not None else EvalSpec()
     jobs = jobs if jobs is not None else (os.cpu_count() or 1)
     if beyond:
-        from wallfollow.beyond import IDEA_NAMES
+        from wallfollow.experiments.beyond import IDEA_NAMES
 
         unknown = [name for name in beyond if name not in IDEA_NAMES]
         if unknown:  # before any training
@@ -291,7 +206,7 @@ def reproduce(
         results.sort(key=lambda r: (configs.index(r["config"]), r["seed"]))
     extra: list[str] = []
     if beyond:
-        from wallfollow.beyond import beyond_section, run_beyond
+        from wallfollow.experiments.beyond import beyond_section, run_beyond
 
         seeds_b = None if beyond_seeds is None else list(range(beyond_seeds))
         cap_s = evals.caps_s["office"]
@@ -335,7 +250,7 @@ _ = as_completed  # the pool is polled instead, so the bar moves while trials ru
 
 def ci(values: Sequence[float]) -> tuple[float, float, int]:
     """(mean, 95% t half-width, n) over the finite values."""
-    from wallfollow.plots import mean_ci
+    from wallfollow.experiments.plots import mean_ci
 
     x = np.array([v for v in values if v is not None and math.isfinite(v)], dtype=np.float64)
     if x.size == 0:
@@ -379,10 +294,15 @@ def write_report(
     overrides: list[str],
     extra: Sequence[str] = (),
 ) -> Path:
-    from wallfollow.claims import claims_section
-    from wallfollow.evaluate import load_trajectories
-    from wallfollow.plots import pick_snapshots, plot_learning_curves, plot_trajectories, plot_value_function
-    from wallfollow.rundir import RunDir, atomic_write_text, load_q
+    from wallfollow.experiments.claims import claims_section
+    from wallfollow.experiments.plots import (
+        pick_snapshots,
+        plot_learning_curves,
+        plot_trajectories,
+        plot_value_function,
+    )
+    from wallfollow.run.evaluate import load_trajectories
+    from wallfollow.run.rundir import RunDir, atomic_write_text, load_q
     from wallfollow.sim.maps import load_map
 
     figures = out / "figures"
@@ -406,7 +326,7 @@ def write_report(
         clean1 = _values(results, name, f"{s1}-small_room", "clean_follower")
         clean2 = _values(results, name, f"{s2}-small_room", "clean_follower")
         lines += [
-            f"Clean wall follower (`evaluate.clean_follower` in small_room: no stall in >= 8 runs and "
+            f"Clean wall follower (`metrics.clean_follower` in small_room: no stall in >= 8 runs and "
             f"reward region GOOD >= 70%): **{int(sum(clean1))}/{len(clean1)} seeds after {s1} episodes, "
             f"{int(sum(clean2))}/{len(clean2)} after {s2}**.",
             "",

@@ -18,13 +18,14 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeAlias
 
-from wallfollow import __version__
 from wallfollow.errors import WallfollowError
+from wallfollow.run import meta as run_meta
+from wallfollow.version import __version__
 
 if TYPE_CHECKING:
-    from wallfollow.checkpoint import Checkpoint
     from wallfollow.config import Config
-    from wallfollow.rundir import RunDir
+    from wallfollow.run.checkpoint import Checkpoint
+    from wallfollow.run.rundir import RunDir
 
 Handler = Callable[[argparse.Namespace], int]
 Subparsers: TypeAlias = "argparse._SubParsersAction[argparse.ArgumentParser]"
@@ -56,8 +57,8 @@ def _add_world(subparsers: Subparsers) -> None:
 
 
 def _run_world(args: argparse.Namespace) -> int:
+    from wallfollow.app.worldinfo import draw_world_png, format_world_info, world_info
     from wallfollow.sim.maps import load_map
-    from wallfollow.worldinfo import draw_world_png, format_world_info, world_info
 
     loaded = load_map(args.world, stage4_obstacle_return=args.stage4_obstacle_return)
     info = world_info(loaded)
@@ -108,8 +109,8 @@ def _add_bench(subparsers: Subparsers) -> None:
 
 
 def _run_bench(args: argparse.Namespace) -> int:
-    from wallfollow.bench import format_bench, run_bench
-    from wallfollow.bench_learning import run_learning_bench
+    from wallfollow.app.bench import format_bench, run_bench
+    from wallfollow.app.bench_learning import run_learning_bench
 
     result = run_bench(rounds=args.rounds, seed=args.seed, n_poses=args.n_poses, duration_s=args.duration_s)
     learning = run_learning_bench(args.learners, args.learning_rounds)
@@ -180,21 +181,6 @@ def _add_train(subparsers: Subparsers) -> None:
     p.set_defaults(handler=_run_train)
 
 
-def parse_seeds(spec: str) -> list[int]:
-    """``0-99`` / ``0,3,10-19`` -> sorted distinct seeds; a bad spec names itself."""
-    seeds: set[int] = set()
-    try:
-        for part in spec.split(","):
-            lo, _, hi = part.strip().partition("-")
-            first, last = int(lo), int(hi) if hi else int(lo)
-            if first < 0 or last < first:
-                raise ValueError
-            seeds.update(range(first, last + 1))
-    except ValueError:
-        raise WallfollowError(f"--seeds: {spec!r} is not a list of seeds like 0-99 or 0,3,10-19") from None
-    return sorted(seeds)
-
-
 @dataclasses.dataclass
 class _Job:
     """One learner of a ``train`` command: its config, run directory, checkpoint and metadata."""
@@ -206,16 +192,10 @@ class _Job:
 
 
 def _train_jobs(args: argparse.Namespace) -> list[_Job]:
-    import datetime
-    import platform
+    from wallfollow.config import apply_overrides, load_config, parse_seeds
+    from wallfollow.run.rundir import RunDir
 
-    import numba
-    import numpy as np
-
-    from wallfollow.config import apply_overrides, load_config
-    from wallfollow.rundir import RunDir
-
-    now = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
+    now = run_meta.now_utc()
     if args.resume is not None:
         chosen = {"--config": args.config, "--set": args.set, "--seed": args.seed, "--seeds": args.seeds,
                   "--out": args.out, "--force": args.force}  # fmt: skip
@@ -243,23 +223,17 @@ def _train_jobs(args: argparse.Namespace) -> list[_Job]:
             raise WallfollowError("run directory exists; use --force to replace it", str(existing[0]))
     jobs = []
     for cfg, out in zip(cfgs, outs, strict=True):
-        meta = {
-            "wallfollow": __version__, "python": platform.python_version(), "numpy": np.__version__,
-            "numba": numba.__version__, "config": cfg.name, "seed": cfg.seed, "started": now,
-        }  # fmt: skip
-        if len(cfgs) > 1:
-            meta["trained_with_seeds"] = seeds
+        meta = run_meta.started(cfg, "train", seeds if len(cfgs) > 1 else ())
         jobs.append(_Job(RunDir.create(out, force=args.force, cfg=cfg, meta=meta), cfg, None, meta))
     return jobs
 
 
 def _run_train(args: argparse.Namespace) -> int:
-    import datetime
     import signal
 
     from tqdm import tqdm
 
-    from wallfollow.train import EpisodeLog, train_many
+    from wallfollow.run.train import EpisodeLog, train_many
 
     jobs = _train_jobs(args)
     totals = [sum(st.episodes for st in job.cfg.stages) for job in jobs]
@@ -299,16 +273,11 @@ def _run_train(args: argparse.Namespace) -> int:
     finally:
         for sig, old in handlers.items():
             signal.signal(sig, old)
-    finished = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
     for job, result in zip(jobs, results, strict=True):
-        job.meta.update(
-            episodes=len(result.episodes), states=result.states, wall_s=result.wall_s, sim_s=result.sim_s,
-            states_per_s=result.states / max(result.wall_s, 1e-9),
-            realtime_factor=result.sim_s / max(result.wall_s, 1e-9),
-        )  # fmt: skip
-        if not result.stopped:
-            job.meta.update(finished=finished)
-        job.run.write_meta(job.meta)
+        meta = run_meta.finished(
+            job.meta, len(result.episodes), result.states, result.wall_s, result.sim_s, result.stopped
+        )
+        job.run.write_meta(meta)
     if any(r.stopped for r in results):
         name = signal.Signals(stop_signal[0]).name
         where = jobs[0].run.path if len(jobs) == 1 else jobs[0].run.path.parent
@@ -334,10 +303,10 @@ def _run_train(args: argparse.Namespace) -> int:
 
 def _open_resumable(path: Path) -> tuple[RunDir, Config, Checkpoint | None, dict[str, Any]]:
     """(run, config, checkpoint or None, meta) of a run directory to resume, everything validated."""
-    from wallfollow.checkpoint import check_episodes_file, load_checkpoint
     from wallfollow.config import load_config
-    from wallfollow.encoding import StateEncoder
-    from wallfollow.rundir import RunDir
+    from wallfollow.run.checkpoint import check_episodes_file, load_checkpoint
+    from wallfollow.run.rundir import RunDir
+    from wallfollow.task.encoding import StateEncoder
 
     run = RunDir(path)
     if not run.path.is_dir():
@@ -381,7 +350,7 @@ def _add_evaluate(subparsers: Subparsers) -> None:
 def load_policy_source(source: Path, config: str | None) -> tuple[Any, Any, Path]:
     """(config, Q, Q path) from a run directory or a Q ``.npz``."""
     from wallfollow.config import load_config
-    from wallfollow.rundir import RunDir, load_q
+    from wallfollow.run.rundir import RunDir, load_q
 
     if source.is_dir():
         run = RunDir(source)
@@ -401,7 +370,7 @@ def load_policy_source(source: Path, config: str | None) -> tuple[Any, Any, Path
 
 def _run_evaluate(args: argparse.Namespace) -> int:
     from wallfollow.agent.policy import GreedyPolicy
-    from wallfollow.evaluate import evaluate_policy
+    from wallfollow.run.evaluate import evaluate_policy
 
     cfg, q, q_path = load_policy_source(args.source, args.config)
     rollouts = evaluate_policy(cfg, GreedyPolicy(q), args.world, args.episodes, args.max_s, args.seed)
@@ -445,7 +414,7 @@ def _add_view(subparsers: Subparsers) -> None:
 
 
 def _run_view(args: argparse.Namespace) -> int:
-    from wallfollow.viewer import Viewer, record, run_window
+    from wallfollow.app.viewer import Viewer, record, run_window
 
     cfg, q, q_path = load_policy_source(args.source, args.config)
     world = args.world if args.world is not None else cfg.stages[-1].world
@@ -476,7 +445,7 @@ def _add_plot(subparsers: Subparsers) -> None:
 
 
 def _run_plot(args: argparse.Namespace) -> int:
-    from wallfollow.plots import plot_run
+    from wallfollow.experiments.plots import plot_run
 
     if not (args.run / "config.toml").is_file():
         raise WallfollowError("not a run directory (no config.toml)", str(args.run))
@@ -529,8 +498,8 @@ def _add_reproduce(subparsers: Subparsers) -> None:
 
 
 def _run_reproduce(args: argparse.Namespace) -> int:
-    from wallfollow.beyond import IDEAS
-    from wallfollow.reproduce import EvalSpec, reproduce
+    from wallfollow.experiments.beyond import IDEAS
+    from wallfollow.experiments.reproduce import EvalSpec, reproduce
 
     caps = {"small_room": args.cap_small_room, "office": args.cap_office, "hospital": args.cap_hospital}
     configs = [c.strip() for c in args.configs.split(",") if c.strip()]
@@ -586,7 +555,7 @@ def _add_sweep(subparsers: Subparsers) -> None:
 
 
 def _run_sweep(args: argparse.Namespace) -> int:
-    from wallfollow.sweep import load_sweep, run_sweep
+    from wallfollow.experiments.sweep import load_sweep, run_sweep
 
     sweep = load_sweep(args.sweep)
     out = args.out if args.out is not None else Path("runs") / "sweeps" / sweep.name

@@ -15,15 +15,15 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from wallfollow import _kernels
 from wallfollow.config import Config
-from wallfollow.encoding import GOOD, HIGH, StateEncoder
-from wallfollow.reward import reward_table
 from wallfollow.sim.laser import LaserSpec
 from wallfollow.sim.maps import LoadedMap, load_map
 from wallfollow.sim.robot import RobotModel
 from wallfollow.sim.starts import StartSampler
 from wallfollow.sim.world import Commands, World
+from wallfollow.task import _kernels
+from wallfollow.task.encoding import GOOD, HIGH, StateEncoder
+from wallfollow.task.reward import reward_table
 
 END_STALL, END_LOST_WALL, END_TIME = "stall", "lost_wall", "time"
 ENDS = ("", END_STALL, END_LOST_WALL, END_TIME)  # indexed by the end codes below

@@ -14,8 +14,8 @@ from numpy.typing import NDArray
 
 from wallfollow.agent.policy import GreedyPolicy
 from wallfollow.config import Config, StageConfig
-from wallfollow.evaluate import rollout
-from wallfollow.task import END_LOST_WALL, END_STALL, WallFollowTask
+from wallfollow.run.evaluate import rollout
+from wallfollow.task.task import END_LOST_WALL, END_STALL, WallFollowTask
 
 
 def failure_starts(

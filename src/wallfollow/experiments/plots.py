@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from wallfollow.rundir import atomic_write_bytes
+from wallfollow.run.rundir import atomic_write_bytes
 
 CLASS_LETTERS = ("L", "G", "H")  # LOW, GOOD, HIGH
 ACTION_LETTERS = ("F", "<", ">")  # forward, turn left, turn right
@@ -218,8 +218,8 @@ def plot_learning_curves(episode_files: Sequence[Path], out: Path, title: str) -
 def plot_run(run_path: Path, out_dir: Path | None = None) -> list[Path]:
     """Every figure one run directory supports: learning curve, value function at its snapshots, and
     the trajectories of every ``eval/*.npz`` it holds. Returns the files written."""
-    from wallfollow.evaluate import load_trajectories
-    from wallfollow.rundir import RunDir, load_q
+    from wallfollow.run.evaluate import load_trajectories
+    from wallfollow.run.rundir import RunDir, load_q
     from wallfollow.sim.maps import load_map
 
     run = RunDir(run_path)

@@ -34,8 +34,6 @@ from typing import Any
 
 import tomli_w
 
-from wallfollow.checkpoint import config_sha256
-from wallfollow.claims import Interval
 from wallfollow.config import (
     BUILTIN_CONFIGS,
     Config,
@@ -46,9 +44,11 @@ from wallfollow.config import (
     validate,
 )
 from wallfollow.errors import WallfollowError
-from wallfollow.rundir import atomic_write_text
+from wallfollow.experiments.claims import Interval
+from wallfollow.run.checkpoint import config_sha256
+from wallfollow.run.rundir import atomic_write_text
+from wallfollow.run.train import train_many
 from wallfollow.sim.maps import BUILTIN_WORLDS, resolve_world
-from wallfollow.train import train_many
 
 BACKENDS = ("local", "ray")
 RAY_MISSING = "--backend ray needs the ray extra: pip install 'wallfollow[ray]'"
@@ -311,7 +311,7 @@ def load_sweep(
     ``base_overrides`` (``key=value``) apply to every base before its variants; ``seeds``, ``starts`` and
     ``cap_s`` replace the file's own (quick runs and tests).
     """
-    from wallfollow.cli import parse_seeds
+    from wallfollow.config import parse_seeds
 
     path = Path(path)
     where = str(path)
@@ -447,12 +447,19 @@ def run_trial(spec: TrialSpec) -> list[dict[str, Any]]:
     world, write each seed's ``result.json``; returns the records as written, in seed order."""
     import platform
 
-    from wallfollow import __version__
     from wallfollow.agent.policy import GreedyPolicy
-    from wallfollow.evaluate import clean_follower, evaluate_policy, rollout_metrics, wall_line_points
-    from wallfollow.reproduce import extra_metrics, hospital_doors, json_safe
-    from wallfollow.rundir import RunDir
+    from wallfollow.run.evaluate import evaluate_policy
+    from wallfollow.run.metrics import (
+        clean_follower,
+        extra_metrics,
+        hospital_doors,
+        json_safe,
+        rollout_metrics,
+        wall_line_points,
+    )
+    from wallfollow.run.rundir import RunDir
     from wallfollow.sim.maps import load_map
+    from wallfollow.version import __version__
 
     cfgs = [dataclasses.replace(spec.cfg, seed=s) for s in spec.seeds]
     metas = [
@@ -789,7 +796,7 @@ def write_sweep_report(sweep: Sweep, table: Mapping[str, Any], out: Path, figure
     """``OUT/sweep.md`` (a table per world), ``OUT/sweep.json`` (``table``) and, with ``figures``, the
     comparison plots ``OUT/figures/METRIC-WORLD.png``; returns sweep.md's path. Nothing in sweep.md or
     sweep.json depends on timing, paths, the backend or the number of jobs."""
-    from wallfollow.sweep_plots import plot_comparison
+    from wallfollow.experiments.sweep_plots import plot_comparison
 
     out = Path(out)
     worlds = [w for w, _ in sweep.worlds]
@@ -804,7 +811,7 @@ def write_sweep_report(sweep: Sweep, table: Mapping[str, Any], out: Path, figure
         f"poses (evaluation seed {sweep.eval_seed}, the same starts for every seed), time cap "
         f"{sweep.cap_s:g} s. Each cell is the mean ± the half-width of the 95% t interval over seeds "
         "(n - 1 degrees of freedom); a cell over fewer seeds than its row names its n. *clean share*: the "
-        "share of seeds whose final policy is a clean wall follower in that world (`evaluate.clean_follower`:"
+        "share of seeds whose final policy is a clean wall follower in that world (`metrics.clean_follower`:"
         " no stall in at least 8 runs and the reward region GOOD at least 70% of the time).",
         "",
         "## Variants",

@@ -6,7 +6,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wallfollow.config import RewardConfig
-from wallfollow.encoding import GOOD, LOW, StateEncoder
+from wallfollow.task.encoding import GOOD, LOW, StateEncoder
 
 FORWARD, LEFT, RIGHT = 0, 1, 2
 ACTION_NAMES = ("forward", "left", "right")

@@ -15,12 +15,12 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
+from wallfollow.app.render import FrameRenderer, RGBArray
 from wallfollow.config import Config, EncoderConfig, load_config
-from wallfollow.encoding import StateEncoder
 from wallfollow.errors import WallfollowError
-from wallfollow.render import FrameRenderer, RGBArray
 from wallfollow.sim.starts import StartSampler
-from wallfollow.task import END_TIME, ENDS, RUNNING, WallFollowTask, WallFollowTasks
+from wallfollow.task.encoding import StateEncoder
+from wallfollow.task.task import END_TIME, ENDS, RUNNING, WallFollowTask, WallFollowTasks
 
 OBSERVATIONS = ("state", "scan")
 RENDER_FPS = 4  # one state lasts 0.25 s: real time
@@ -233,7 +233,7 @@ class WallFollowEnv(gym.Env[Any, np.int64]):
         img = self.frame()
         if self.render_mode == "rgb_array":
             return img
-        from wallfollow.viewer import import_pygame
+        from wallfollow.app.viewer import import_pygame
 
         pg = import_pygame()
         if self._window is None:
@@ -249,7 +249,7 @@ class WallFollowEnv(gym.Env[Any, np.int64]):
 
     def close(self) -> None:
         if self._window is not None:
-            from wallfollow.viewer import import_pygame
+            from wallfollow.app.viewer import import_pygame
 
             pg = import_pygame()
             pg.display.quit()

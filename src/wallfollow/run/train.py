@@ -23,12 +23,12 @@ from numpy.typing import NDArray
 from wallfollow.agent.algorithms import make_learner
 from wallfollow.agent.base import Learner
 from wallfollow.agent.behaviour import EpsilonGreedyBehaviour
-from wallfollow.checkpoint import Checkpoint, Checkpointer
 from wallfollow.config import Config
 from wallfollow.errors import WallfollowError
-from wallfollow.replay import failure_starts
-from wallfollow.rundir import RunDir
-from wallfollow.task import ENDS, WallFollowTasks
+from wallfollow.run.checkpoint import Checkpoint, Checkpointer
+from wallfollow.run.replay import failure_starts
+from wallfollow.run.rundir import RunDir
+from wallfollow.task.task import ENDS, WallFollowTasks
 
 
 @dataclass(frozen=True)

@@ -38,7 +38,7 @@ class Interval:
             return cls(math.nan, math.nan, math.nan, 0)
         if x.size < 2:
             return cls(float(x[0]), -math.inf, math.inf, 1)
-        from wallfollow.plots import mean_ci  # the one t interval of the project
+        from wallfollow.experiments.plots import mean_ci  # the one t interval of the project
 
         m, h = mean_ci(x)
         mean, half = float(m), float(h)

@@ -1,0 +1,1 @@
+"""The application layer: the CLI, the Gymnasium env, the viewer, rendering, world reports, benchmarks."""

@@ -1,0 +1,1 @@
+"""The run layer: training, failure replay, checkpoints, run directories, greedy evaluation, metrics."""

@@ -1,0 +1,1 @@
+"""The task layer: the paper's state encoding, reward and episode rules over the simulator."""
