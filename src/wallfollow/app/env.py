@@ -6,6 +6,7 @@ No learning logic lives here. ``import wallfollow`` registers ``wallfollow/WallF
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import gymnasium as gym
@@ -18,6 +19,7 @@ from numpy.typing import NDArray
 from wallfollow.app.render import FrameRenderer, RGBArray
 from wallfollow.config import Config, EncoderConfig, load_config
 from wallfollow.errors import WallfollowError
+from wallfollow.optional import import_pygame
 from wallfollow.sim.starts import StartSampler
 from wallfollow.task.encoding import StateEncoder
 from wallfollow.task.task import END_TIME, ENDS, RUNNING, WallFollowTask, WallFollowTasks
@@ -36,16 +38,10 @@ def _resolve_config(
             raise WallfollowError(
                 f"reward_variant must be 'paper' or 'no_turn_reward', got {reward_variant!r}"
             )
-        cfg = _replace(cfg, reward=_replace(cfg.reward, variant=reward_variant))
+        cfg = dataclasses.replace(cfg, reward=dataclasses.replace(cfg.reward, variant=reward_variant))
     if encoder is not None:
-        cfg = _replace(cfg, encoder=encoder)
+        cfg = dataclasses.replace(cfg, encoder=encoder)
     return cfg
-
-
-def _replace(obj: Any, **changes: Any) -> Any:
-    import dataclasses
-
-    return dataclasses.replace(obj, **changes)
 
 
 def _observation_space(observation: str, cfg: Config, n_states: int) -> spaces.Space[Any]:
@@ -233,9 +229,7 @@ class WallFollowEnv(gym.Env[Any, np.int64]):
         img = self.frame()
         if self.render_mode == "rgb_array":
             return img
-        from wallfollow.app.viewer import import_pygame
-
-        pg = import_pygame()
+        pg = import_pygame("render_mode='human'")
         if self._window is None:
             pg.display.init()  # not pg.init(): no audio
             self._window = pg.display.set_mode((img.shape[1], img.shape[0]))
@@ -249,9 +243,7 @@ class WallFollowEnv(gym.Env[Any, np.int64]):
 
     def close(self) -> None:
         if self._window is not None:
-            from wallfollow.app.viewer import import_pygame
-
-            pg = import_pygame()
+            pg = import_pygame("render_mode='human'")
             pg.display.quit()
             pg.quit()
             self._window = None

@@ -7,42 +7,23 @@ beams, r restart the episode from its start pose, q or escape quit. pygame and i
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from PIL import Image
 
 from wallfollow.agent.policy import GreedyPolicy
 from wallfollow.app.env import RENDER_FPS, WallFollowEnv
 from wallfollow.app.render import RGBArray, palette_rgb, to_palette
 from wallfollow.config import Config
 from wallfollow.errors import WallfollowError
+from wallfollow.optional import MP4_BACKEND_HINT, import_imageio, import_pygame
 from wallfollow.task.encoding import CLASS_NAMES
 from wallfollow.task.reward import ACTION_NAMES
 
 SPEEDS = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0)  # multiples of real time
 VIDEO_SUFFIXES = (".gif", ".mp4")
-
-
-def import_pygame() -> Any:
-    """pygame, or a WallfollowError saying how to install it."""
-    os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
-    try:
-        import pygame
-    except ImportError:
-        raise WallfollowError("the viewer needs pygame: pip install 'wallfollow[viewer]'") from None
-    return pygame
-
-
-def import_imageio() -> Any:
-    """imageio's v3 API, or a WallfollowError saying how to install it."""
-    try:
-        import imageio.v3 as iio
-    except ImportError:
-        raise WallfollowError("recording MP4 needs imageio: pip install 'wallfollow[viewer]'") from None
-    return iio
 
 
 class Viewer:
@@ -177,8 +158,6 @@ def run_window(viewer: Viewer, max_steps: int | None = None) -> int:
 
 def _write_gif(path: Path, frames: list[RGBArray], frame_ms: int) -> None:
     """An endlessly looping GIF, exact: frames map onto the renderer's palette (Pillow; fast)."""
-    from PIL import Image
-
     pal = palette_rgb().reshape(-1).tolist()
     images = []
     for f in frames:
@@ -214,7 +193,7 @@ def record(viewer: Viewer, path: Path, steps: int) -> int:
         else:
             iio.imwrite(path, np.stack(frames), extension=".mp4", fps=viewer.fps)
     except (ImportError, OSError, ValueError, RuntimeError) as exc:
-        hint = " (MP4 needs imageio-ffmpeg or av: pip install imageio-ffmpeg, or record a .gif)"
+        hint = f" ({MP4_BACKEND_HINT})"
         raise WallfollowError(
             f"cannot write video: {exc}{hint if suffix == '.mp4' else ''}", str(path)
         ) from None

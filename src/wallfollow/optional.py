@@ -1,0 +1,45 @@
+"""The optional dependencies, imported in this one place, each failing with the line that installs it.
+
+Bottom layer (beside ``errors.py``): any module may call these, so no two modules need each other just to
+share an import helper. Each import happens when first called, so a module that may need pygame or Ray
+costs nothing until it does. The extras are declared in ``pyproject.toml``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+from types import ModuleType
+
+from wallfollow.errors import WallfollowError
+
+# What an MP4 needs besides imageio; said when writing one fails.
+MP4_BACKEND_HINT = "MP4 needs imageio-ffmpeg or av: pip install imageio-ffmpeg, or record a .gif"
+
+
+def install_hint(extra: str) -> str:
+    """The command that installs ``extra``, as the errors say it."""
+    return f"pip install 'wallfollow[{extra}]'"
+
+
+def _load(module: str, package: str, extra: str, needed_by: str) -> ModuleType:
+    try:
+        return importlib.import_module(module)
+    except ImportError:
+        raise WallfollowError(f"{needed_by} needs {package}: {install_hint(extra)}") from None
+
+
+def import_pygame(needed_by: str = "the viewer") -> ModuleType:
+    """pygame (without its support banner), or a WallfollowError saying how to install it."""
+    os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
+    return _load("pygame", "pygame", "viewer", needed_by)
+
+
+def import_imageio(needed_by: str = "recording MP4") -> ModuleType:
+    """imageio's v3 API, or a WallfollowError saying how to install it."""
+    return _load("imageio.v3", "imageio", "viewer", needed_by)
+
+
+def import_ray(needed_by: str = "--backend ray") -> ModuleType:
+    """Ray, or a WallfollowError saying how to install it."""
+    return _load("ray", "ray", "ray", needed_by)
