@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import subprocess
 import sys
@@ -13,7 +14,8 @@ from numpy.typing import NDArray
 from PIL import Image
 
 from tests.conftest import assert_one_line_error
-from wallfollow.app.cli import main
+from wallfollow.app.cli import build_parser, handler, main
+from wallfollow.app.commands import world as world_command
 from wallfollow.version import __version__
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -171,6 +173,34 @@ def test_help_lists_subcommands() -> None:
         assert f"    {name} " in proc.stdout
 
 
+def _subparsers() -> dict[str, argparse.ArgumentParser]:
+    actions = [a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction)]
+    return dict(actions[0].choices)
+
+
+def test_every_command_runs_the_run_of_its_own_module() -> None:
+    commands = _subparsers()
+    assert set(commands) == {"world", "bench", "train", "evaluate", "view", "plot", "reproduce", "sweep"}
+    for name, parser in commands.items():
+        module = parser.get_default("command_module")
+        assert module == f"wallfollow.app.commands.{name}"
+        assert callable(handler(module)) and handler(module).__module__ == module
+
+
+def test_help_imports_no_command_simulator_or_numba() -> None:
+    """``wallfollow --help`` stays fast: the parser is built from this one file."""
+    code = (
+        "import sys\nfrom wallfollow.app.cli import main\nassert main(['--help']) == 0\n"
+        "heavy = ('wallfollow.', 'numba', 'matplotlib', 'scipy')\n"
+        "print(sorted(m for m in sys.modules if m.startswith(heavy)))"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    loaded = proc.stdout.strip().splitlines()[-1]
+    expected = ["wallfollow.app", "wallfollow.app.cli", "wallfollow.app.commands", "wallfollow.app.envs",
+                "wallfollow.errors", "wallfollow.version"]  # fmt: skip
+    assert loaded == repr(expected)
+
+
 def test_version(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["--version"]) == 0
     assert __version__ in capsys.readouterr().out
@@ -187,12 +217,10 @@ def test_usage_errors_exit_2(argv: list[str], capsys: pytest.CaptureFixture[str]
 def test_keyboard_interrupt_exits_130(
     monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    import wallfollow.sim.maps
-
     def interrupted(*args: object, **kwargs: object) -> None:
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(wallfollow.sim.maps, "load_map", interrupted)
+    monkeypatch.setattr(world_command, "load_map", interrupted)
     assert main(["world", "office"]) == 130
     err = capsys.readouterr().err
     assert len(err.splitlines()) == 1

@@ -1,0 +1,20 @@
+"""``wallfollow sweep``: a grid of config variants x seeds, one table with 95% CIs."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from wallfollow.app.commands import EXIT_OK
+from wallfollow.experiments.sweep import load_sweep, run_sweep
+
+
+def run(args: argparse.Namespace) -> int:
+    sweep = load_sweep(args.sweep)
+    out = args.out if args.out is not None else Path("runs") / "sweeps" / sweep.name
+    result = run_sweep(sweep, out, args.backend, args.jobs, show_progress=not args.quiet, force=args.force)
+    if not args.quiet:
+        print(f"{result.trained} seeds trained, {result.skipped} already done", file=sys.stderr)
+    print(f"wrote {result.report_path}")
+    return EXIT_OK

@@ -1,0 +1,22 @@
+"""``wallfollow view``: a greedy policy live in a pygame window, or recorded to a GIF / MP4."""
+
+from __future__ import annotations
+
+import argparse
+
+from wallfollow.app.commands import EXIT_OK
+from wallfollow.app.viewer import Viewer, record, run_window
+from wallfollow.run.runs import load_policy
+
+
+def run(args: argparse.Namespace) -> int:
+    cfg, q, q_path = load_policy(args.source, args.config)
+    world = args.world if args.world is not None else cfg.stages[-1].world
+    viewer = Viewer(cfg, q, world, args.seed, args.max_s)
+    if args.record is not None:
+        steps = args.steps if args.steps is not None else max(1, round(args.max_s / cfg.state_s))
+        frames = record(viewer, args.record, steps)
+        print(f"wrote {args.record}: {frames} frames of {q_path} in {world}")
+        return EXIT_OK
+    run_window(viewer, args.steps)
+    return EXIT_OK
