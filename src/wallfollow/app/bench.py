@@ -17,6 +17,7 @@ import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from importlib import metadata
 from typing import Any
 
 import numpy as np
@@ -82,10 +83,68 @@ def _rate(work: Callable[[], int], duration_s: float) -> float:
 
 @dataclass
 class _WorldBench:
-    """Poses, commands and worlds for one map, built before any timing starts."""
+    """Poses, commands and worlds for one map, built before any timing starts; one method per figure,
+    each returning the work units it did."""
 
     name: str
-    measurements: dict[str, Callable[[], int]]
+    n: int
+    at_free: World  # n robots at random free poses
+    at_starts: World  # n robots at start poses
+    mover_n: World
+    mover_1: World
+    starts: FloatArray
+    one_start: FloatArray
+    cmds_n: FloatArray  # (STATES_PER_RESET, n, 2): one of the three actions per robot and state
+    cmds_1: FloatArray
+    forward_n: FloatArray
+    forward_1: FloatArray
+
+    @property
+    def measurements(self) -> dict[str, Callable[[], int]]:
+        return {
+            "full_scans_per_s": self.full_scans,
+            "fast_states_per_s": self.fast_states,
+            "fast_states_near_wall_per_s": self.fast_states_near_wall,
+            "cycles_per_s": self.cycles_single,
+            "cycles_per_s_kernel": self.cycles_kernel,
+            "batch1000_robot_states_per_s": self.states_batch,
+            "single_robot_states_per_s": self.states_single,
+        }
+
+    def full_scans(self) -> int:
+        self.at_free.scan()
+        return self.n
+
+    def fast_states(self) -> int:
+        self.at_free.classify(REGIONS)
+        return self.n
+
+    def fast_states_near_wall(self) -> int:
+        self.at_starts.classify(REGIONS)
+        return self.n
+
+    def cycles_single(self) -> int:
+        self.mover_1.set_poses(self.one_start)
+        for _ in range(CYCLES_PER_RESET):
+            self.mover_1.step(self.forward_1, 1)
+        return CYCLES_PER_RESET
+
+    def cycles_kernel(self) -> int:
+        self.mover_n.set_poses(self.starts)
+        self.mover_n.step(self.forward_n, CYCLES_PER_RESET)
+        return CYCLES_PER_RESET * self.n
+
+    def states_batch(self) -> int:
+        self.mover_n.set_poses(self.starts)
+        for k in range(STATES_PER_RESET):
+            self.mover_n.step_classify(self.cmds_n[k], CYCLES_PER_STATE, REGIONS)
+        return STATES_PER_RESET * self.n
+
+    def states_single(self) -> int:
+        self.mover_1.set_poses(self.one_start)
+        for k in range(STATES_PER_RESET):
+            self.mover_1.step_classify(self.cmds_1[k], CYCLES_PER_STATE, REGIONS)
+        return STATES_PER_RESET
 
 
 def _prepare(name: str, n_poses: int, rng: np.random.Generator) -> _WorldBench:
@@ -93,77 +152,28 @@ def _prepare(name: str, n_poses: int, rng: np.random.Generator) -> _WorldBench:
     grid = loaded.grid
     free = random_free_poses(grid, rng, n_poses)
     starts = StartSampler(grid, where=str(loaded.spec.path)).sample(rng, n_poses)
-    one_start = starts[:1].copy()
-    # One command array per state of a reset period: each robot picks one of the three actions.
     cmds_n = np.ascontiguousarray(
         ACTION_CMDS[rng.integers(0, len(ACTION_CMDS), size=(STATES_PER_RESET, n_poses))]
     )
-    cmds_1 = np.ascontiguousarray(cmds_n[:, :1, :])
     forward_n = np.tile(np.asarray(FORWARD_CMD), (n_poses, 1))
-    forward_1 = forward_n[:1].copy()
 
-    def world(n: int) -> World:
-        return World(grid, n_robots=n, collisions=loaded.collisions)
+    def world(n: int, poses: FloatArray | None = None) -> World:
+        out = World(grid, n_robots=n, collisions=loaded.collisions)
+        if poses is not None:
+            out.set_poses(poses)
+        return out
 
-    at_free, at_starts, mover_n, mover_1 = world(n_poses), world(n_poses), world(n_poses), world(1)
-    at_free.set_poses(free)
-    at_starts.set_poses(starts)
-
+    bench = _WorldBench(
+        name, n_poses, world(n_poses, free), world(n_poses, starts), world(n_poses), world(1), starts,
+        starts[:1].copy(), cmds_n, np.ascontiguousarray(cmds_n[:, :1, :]), forward_n, forward_n[:1].copy(),
+    )  # fmt: skip
     # Warm the JIT (compiles, or loads numba's cache) with one tiny call of each kernel.
-    warm = world(1)
-    warm.set_poses(one_start)
+    warm = world(1, bench.one_start)
     warm.scan()
     warm.classify(REGIONS)
-    warm.step(forward_1, 1)
-    warm.step_classify(cmds_1[0], CYCLES_PER_STATE, REGIONS)
-
-    def full_scans() -> int:
-        at_free.scan()
-        return n_poses
-
-    def fast_states() -> int:
-        at_free.classify(REGIONS)
-        return n_poses
-
-    def fast_states_near_wall() -> int:
-        at_starts.classify(REGIONS)
-        return n_poses
-
-    def cycles_single() -> int:
-        mover_1.set_poses(one_start)
-        for _ in range(CYCLES_PER_RESET):
-            mover_1.step(forward_1, 1)
-        return CYCLES_PER_RESET
-
-    def cycles_kernel() -> int:
-        mover_n.set_poses(starts)
-        mover_n.step(forward_n, CYCLES_PER_RESET)
-        return CYCLES_PER_RESET * n_poses
-
-    def states_batch() -> int:
-        mover_n.set_poses(starts)
-        for k in range(STATES_PER_RESET):
-            mover_n.step_classify(cmds_n[k], CYCLES_PER_STATE, REGIONS)
-        return STATES_PER_RESET * n_poses
-
-    def states_single() -> int:
-        mover_1.set_poses(one_start)
-        for k in range(STATES_PER_RESET):
-            mover_1.step_classify(cmds_1[k], CYCLES_PER_STATE, REGIONS)
-        return STATES_PER_RESET
-
-    return _WorldBench(
-        name,
-        {
-            "full_scans_per_s": full_scans,
-            "fast_states_per_s": fast_states,
-            "fast_states_near_wall_per_s": fast_states_near_wall,
-            "cycles_per_s": cycles_single,
-            "cycles_per_s_kernel": cycles_kernel,
-            "batch1000_robot_states_per_s": states_batch,
-            "single_robot_states_per_s": states_single,
-        },
-    )
+    warm.step(bench.forward_1, 1)
+    warm.step_classify(bench.cmds_1[0], CYCLES_PER_STATE, REGIONS)
+    return bench
 
 
 def _cpu_name() -> str:
@@ -197,8 +207,6 @@ def run_bench(
         raise WallfollowError(f"rounds must be at least 1, got {rounds}")
     if n_poses < 1:
         raise WallfollowError(f"n_poses must be at least 1, got {n_poses}")
-    import numba
-
     t0 = time.perf_counter()
     rng = np.random.default_rng(seed)
     benches = [_prepare(name, n_poses, rng) for name in worlds]
@@ -216,7 +224,7 @@ def run_bench(
         "duration_s": duration_s,
         "seed": seed,
         "python": sys.version.split()[0],
-        "numba": numba.__version__,
+        "numba": metadata.version("numba"),
         "numpy": np.__version__,
         "cpu": _cpu_name(),
         "time_s": time.perf_counter() - t0,

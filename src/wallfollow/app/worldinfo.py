@@ -7,10 +7,17 @@ import os
 import tempfile
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
 
 from wallfollow.errors import WallfollowError
-from wallfollow.sim.maps import LoadedMap
+from wallfollow.sim.maps import LoadedMap, robot_model_for
+from wallfollow.sim.starts import StartSampler
+
+if TYPE_CHECKING:  # matplotlib itself loads only when a PNG is drawn
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
 
 
 def world_info(loaded: LoadedMap) -> dict[str, Any]:
@@ -19,8 +26,6 @@ def world_info(loaded: LoadedMap) -> dict[str, Any]:
     Raises:
         WallfollowError: the map has no start pose (no free cell at the start distance from a wall).
     """
-    from wallfollow.sim.starts import StartSampler
-
     grid = loaded.grid
     path = str(loaded.spec.path)
     start_poses = StartSampler(grid, where=path).count
@@ -95,13 +100,10 @@ def draw_world_png(loaded: LoadedMap, out: Path) -> None:
     The file is written under a temporary name in the same directory and renamed into place, so a reader
     never sees half a PNG.
     """
-    import matplotlib
+    import matplotlib  # heavy: only when a PNG is asked for
 
     matplotlib.use("Agg")
-    import numpy as np
     from matplotlib.figure import Figure
-
-    from wallfollow.sim.maps import robot_model_for
 
     grid = loaded.grid
     xmin, ymin, xmax, ymax = grid.bounds_m
@@ -117,6 +119,19 @@ def draw_world_png(loaded: LoadedMap, out: Path) -> None:
         vmax=1.6,  # obstacles dark grey, free space white
         interpolation="nearest",
     )
+    _draw_robots(ax, loaded, arrow_m=max(0.5, 0.03 * max(sx, sy)))
+    ax.set_xlim(xmin, xmax)
+    ax.set_ylim(ymin, ymax)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(f"{loaded.name}: {sx:.1f} m x {sy:.1f} m, {len(loaded.spec.robots)} robot(s)")
+    fig.tight_layout()
+    _save_png(fig, out)
+
+
+def _draw_robots(ax: Axes, loaded: LoadedMap, arrow_m: float) -> None:
+    """Each robot's footprint (red), a heading arrow ``arrow_m`` long (blue) and its name."""
     for robot in loaded.spec.robots:
         x_m, y_m, theta_deg = robot.pose
         theta = math.radians(theta_deg)
@@ -127,17 +142,13 @@ def draw_world_png(loaded: LoadedMap, out: Path) -> None:
         ax.fill(
             np.append(px, px[0]), np.append(py, py[0]), facecolor="tab:red", edgecolor="darkred", alpha=0.8
         )
-        arrow_m = max(0.5, 0.03 * max(sx, sy))
         ax.arrow(x_m, y_m, arrow_m * c, arrow_m * s, width=0.04, color="tab:blue", length_includes_head=True)
         if robot.name:
             ax.annotate(robot.name, (x_m, y_m), xytext=(4, 4), textcoords="offset points", fontsize=7)
-    ax.set_xlim(xmin, xmax)
-    ax.set_ylim(ymin, ymax)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_title(f"{loaded.name}: {sx:.1f} m x {sy:.1f} m, {len(loaded.spec.robots)} robot(s)")
-    fig.tight_layout()
+
+
+def _save_png(fig: Figure, out: Path) -> None:
+    """``fig`` as a PNG at ``out``, written under a temporary name and renamed into place."""
     out = out.expanduser()
     directory = out.parent if str(out.parent) else Path(".")
     try:
