@@ -177,7 +177,21 @@ def _check(ok: bool, key: str, message: str) -> None:
 
 def validate(cfg: Config) -> Config:
     """Raise WallfollowError naming the key of the first out-of-range value; return ``cfg``."""
-    a, e, enc = cfg.agent, cfg.episode, cfg.encoder
+    _validate_agent(cfg.agent, cfg.encoder)
+    _validate_episode(cfg.episode)
+    _validate_encoder(cfg.encoder)
+    _validate_body(cfg)
+    _check(cfg.snapshot_every >= 1, "snapshot_every", "must be >= 1")
+    every_s = cfg.checkpoint_every_s
+    _check(every_s > 0, "checkpoint_every_s", f"must be positive, got {every_s}")
+    _check(cfg.seed >= 0, "seed", f"must be >= 0, got {cfg.seed}")
+    _check(len(cfg.stages) >= 1, "stages", "at least one stage")
+    for i, st in enumerate(cfg.stages):
+        _validate_stage(st, f"stages.{i}")
+    return cfg
+
+
+def _validate_agent(a: AgentConfig, enc: EncoderConfig) -> None:
     known = ", ".join(ALGORITHMS)
     _check(a.algorithm in ALGORITHMS, "agent.algorithm", f"must be one of {known}, got {a.algorithm!r}")
     _check(
@@ -190,11 +204,17 @@ def validate(cfg: Config) -> Config:
     _check(0 <= a.lam <= 1, "agent.lam", f"must be in [0, 1], got {a.lam}")
     _check(a.trace in TRACE_KINDS, "agent.trace", f"must be one of {', '.join(TRACE_KINDS)}, got {a.trace!r}")
     _check(0 < a.epsilon_decay <= 1, "agent.epsilon_decay", f"must be in (0, 1], got {a.epsilon_decay}")
+
+
+def _validate_episode(e: EpisodeConfig) -> None:
     _check(e.cycle_s > 0, "episode.cycle_s", f"must be positive, got {e.cycle_s}")
     _check(e.cycles_per_state >= 1, "episode.cycles_per_state", f"must be >= 1, got {e.cycles_per_state}")
     _check(e.lost_wall_s > 0, "episode.lost_wall_s", f"must be positive, got {e.lost_wall_s}")
     _check(e.start_distance_m > 0, "episode.start_distance_m", "must be positive")
     _check(e.start_tolerance_m > 0, "episode.start_tolerance_m", "must be positive")
+
+
+def _validate_encoder(enc: EncoderConfig) -> None:
     b = enc.region_bounds_deg
     _check(
         len(b) >= 2 and all(b[i] < b[i + 1] for i in range(len(b) - 1)),
@@ -209,6 +229,10 @@ def validate(cfg: Config) -> Config:
     )
     _check(enc.distance_m > 0, "encoder.distance_m", f"must be positive, got {enc.distance_m}")
     _check(0 <= enc.tolerance_m < enc.distance_m, "encoder.tolerance_m", "must be in [0, distance_m)")
+
+
+def _validate_body(cfg: Config) -> None:
+    """The reward, the actions, the robot's limits and the laser."""
     _check(
         cfg.reward.variant in ("paper", "no_turn_reward"),
         "reward.variant",
@@ -224,26 +248,22 @@ def validate(cfg: Config) -> Config:
     _check(lz.beams >= 1, "laser.beams", f"must be >= 1, got {lz.beams}")
     _check(lz.max_range_m > 0, "laser.max_range_m", "must be positive")
     _check(lz.noise_std_m >= 0, "laser.noise_std_m", "must be >= 0")
-    _check(cfg.snapshot_every >= 1, "snapshot_every", "must be >= 1")
-    every_s = cfg.checkpoint_every_s
-    _check(every_s > 0, "checkpoint_every_s", f"must be positive, got {every_s}")
-    _check(cfg.seed >= 0, "seed", f"must be >= 0, got {cfg.seed}")
-    _check(len(cfg.stages) >= 1, "stages", "at least one stage")
-    for i, st in enumerate(cfg.stages):
-        _check(st.episodes >= 0, f"stages.{i}.episodes", f"must be >= 0, got {st.episodes}")
-        _check(0 <= st.epsilon <= 1, f"stages.{i}.epsilon", f"must be in [0, 1], got {st.epsilon}")
-        _check(st.max_episode_s > 0, f"stages.{i}.max_episode_s", "must be positive")
-        _check(bool(st.world), f"stages.{i}.world", "must name a world")
-        known = ", ".join(START_KINDS)
-        _check(st.starts in START_KINDS, f"stages.{i}.starts", f"must be one of {known}, got {st.starts!r}")
-        _check(st.replay_probes >= 1, f"stages.{i}.replay_probes", f"must be >= 1, got {st.replay_probes}")
-        _check(st.replay_probe_s > 0, f"stages.{i}.replay_probe_s", "must be positive")
-        _check(st.replay_before_s >= 0, f"stages.{i}.replay_before_s", "must be >= 0")
-        try:
-            resolve_world(st.world)
-        except WallfollowError as exc:
-            raise WallfollowError(exc.message, f"stages.{i}.world") from None
-    return cfg
+
+
+def _validate_stage(st: StageConfig, key: str) -> None:
+    _check(st.episodes >= 0, f"{key}.episodes", f"must be >= 0, got {st.episodes}")
+    _check(0 <= st.epsilon <= 1, f"{key}.epsilon", f"must be in [0, 1], got {st.epsilon}")
+    _check(st.max_episode_s > 0, f"{key}.max_episode_s", "must be positive")
+    _check(bool(st.world), f"{key}.world", "must name a world")
+    known = ", ".join(START_KINDS)
+    _check(st.starts in START_KINDS, f"{key}.starts", f"must be one of {known}, got {st.starts!r}")
+    _check(st.replay_probes >= 1, f"{key}.replay_probes", f"must be >= 1, got {st.replay_probes}")
+    _check(st.replay_probe_s > 0, f"{key}.replay_probe_s", "must be positive")
+    _check(st.replay_before_s >= 0, f"{key}.replay_before_s", "must be >= 0")
+    try:
+        resolve_world(st.world)
+    except WallfollowError as exc:
+        raise WallfollowError(exc.message, f"{key}.world") from None
 
 
 # --- TOML <-> dataclasses ------------------------------------------------------------------------------

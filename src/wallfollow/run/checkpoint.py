@@ -157,7 +157,14 @@ def load_checkpoint(path: Path, cfg: Config, n_states: int) -> Checkpoint:
         float(arrays["epsilon"]), int(arrays["states"]), float(arrays["wall_s"]), digest, episodes_csv,
         int(arrays["replay_stage"]), replay,
     )  # fmt: skip
-    if digest != config_sha256(cfg):
+    _check_against_config(ck, cfg, where)
+    _check_rows(rows, ck, episodes_csv, where)
+    return ck
+
+
+def _check_against_config(ck: Checkpoint, cfg: Config, where: str) -> None:
+    """The checkpoint is of this config, at a point of its curriculum, its counters consistent."""
+    if ck.config_sha256 != config_sha256(cfg):
         raise WallfollowError("the checkpoint belongs to another config than this run's config.toml", where)
     total = sum(st.episodes for st in cfg.stages)
     if not 0 <= ck.episodes_done <= total:
@@ -170,10 +177,8 @@ def load_checkpoint(path: Path, cfg: Config, n_states: int) -> Checkpoint:
         or cfg.stages[ck.replay_stage].starts != "failure_replay"
     ):
         raise WallfollowError(f"replay_stage {ck.replay_stage} is not the next episode's replay stage", where)
-    if ck.states != int(visits.sum()) or not math.isfinite(ck.wall_s):
+    if ck.states != int(ck.visits.sum()) or not math.isfinite(ck.wall_s):
         raise WallfollowError(f"states {ck.states} disagrees with the visit counts", where)
-    _check_rows(rows, ck, episodes_csv, where)
-    return ck
 
 
 def _read_npz(path: Path) -> dict[str, NDArray[Any]]:

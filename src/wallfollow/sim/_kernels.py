@@ -32,20 +32,18 @@ _DDA_EXIT_CELLS = 2.5  # leave the cell walk for sphere tracing where the free r
 
 @njit(cache=True, inline="always")
 def _trace(
-    free: np.ndarray,
-    res: float,
-    gx: float,
-    gy: float,
-    c: float,
-    s: float,
-    t_max_cells: float,
+    free: np.ndarray, res: float, gx: float, gy: float, c: float, s: float, t_max_cells: float,
     t_start_cells: float,
-) -> float:
+) -> float:  # fmt: skip
     """Distance [cells] from (gx, gy) [cells] along unit direction (c, s) to the first obstacle cell.
 
     Returns inf if there is none within ``t_max_cells``. (gx, gy) are grid coordinates: metres from the
     grid origin divided by the resolution. ``t_start_cells`` is a distance known to be free of obstacles
     in every direction (:func:`_free_start`), shared by all beams of one scan.
+
+    One piece on purpose (longer than our functions usually are): the sphere phase and the cell phase
+    hand each other the ray's position (t, ix, iy) every few cells, in the simulator's innermost loop;
+    as two functions that state would cross a call boundary at every hand-over.
     """
     ny, nx = free.shape
     # Per-ray constants of the cell walk: direction of each step, and the ray length per cell crossed.
@@ -131,15 +129,9 @@ def _free_start(free: np.ndarray, gx: float, gy: float) -> float:
 
 @njit(cache=True)
 def cast_rays(
-    free: np.ndarray,
-    res: float,
-    origin_x: float,
-    origin_y: float,
-    starts: np.ndarray,
-    angles: np.ndarray,
-    max_range_m: float,
-    out: np.ndarray,
-) -> None:
+    free: np.ndarray, res: float, origin_x: float, origin_y: float,
+    starts: np.ndarray, angles: np.ndarray, max_range_m: float, out: np.ndarray,
+) -> None:  # fmt: skip
     """Range [m] of each ray ``starts[i]`` [m] at ``angles[i]`` [rad], capped at ``max_range_m``."""
     t_max = max_range_m / res
     for i in range(starts.shape[0]):
@@ -152,17 +144,10 @@ def cast_rays(
 
 @njit(cache=True)
 def scan(
-    free: np.ndarray,
-    res: float,
-    origin_x: float,
-    origin_y: float,
-    poses: np.ndarray,
-    mount: np.ndarray,
-    beam_cos: np.ndarray,
-    beam_sin: np.ndarray,
-    max_range_m: float,
-    out: np.ndarray,
-) -> None:
+    free: np.ndarray, res: float, origin_x: float, origin_y: float,
+    poses: np.ndarray, mount: np.ndarray, beam_cos: np.ndarray, beam_sin: np.ndarray,
+    max_range_m: float, out: np.ndarray,
+) -> None:  # fmt: skip
     """Full laser scan: ``out[n, b]`` = range [m] of beam b for robot pose ``poses[n]`` = (x, y, theta).
 
     ``mount`` = (x [m], y [m]) of the laser in the robot frame; ``beam_cos``/``beam_sin`` are the beam
@@ -184,23 +169,12 @@ def scan(
 
 @njit(cache=True)  # not inlined: classify and step_and_classify share one compiled copy
 def _classify_one(
-    free: np.ndarray,
-    res: float,
-    origin_x: float,
-    origin_y: float,
-    x: float,
-    y: float,
-    theta: float,
-    mount: np.ndarray,
-    beam_cos: np.ndarray,
-    beam_sin: np.ndarray,
-    region_of_beam: np.ndarray,
-    max_range_m: float,
-    low_m: float,
-    high_m: float,
-    region_min: np.ndarray,
+    free: np.ndarray, res: float, origin_x: float, origin_y: float,
+    x: float, y: float, theta: float,
+    mount: np.ndarray, beam_cos: np.ndarray, beam_sin: np.ndarray,
+    region_of_beam: np.ndarray, max_range_m: float, low_m: float, high_m: float, region_min: np.ndarray,
     out_row: np.ndarray,
-) -> None:
+) -> None:  # fmt: skip
     """Each region's class of its minimum range: 0 (< low_m), 1 (within [low_m, high_m]), 2 (> high_m)."""
     n_regions = out_row.shape[0]
     cutoff_m = min(high_m, max_range_m)
@@ -253,44 +227,22 @@ def _classify_one(
 
 @njit(cache=True)
 def classify(
-    free: np.ndarray,
-    res: float,
-    origin_x: float,
-    origin_y: float,
-    poses: np.ndarray,
-    mount: np.ndarray,
-    beam_cos: np.ndarray,
-    beam_sin: np.ndarray,
-    region_of_beam: np.ndarray,
-    max_range_m: float,
-    low_m: float,
-    high_m: float,
-    robots: np.ndarray,
+    free: np.ndarray, res: float, origin_x: float, origin_y: float,
+    poses: np.ndarray, mount: np.ndarray, beam_cos: np.ndarray, beam_sin: np.ndarray,
+    region_of_beam: np.ndarray, max_range_m: float, low_m: float, high_m: float, robots: np.ndarray,
     out: np.ndarray,
-) -> None:
+) -> None:  # fmt: skip
     """Fast state path: ``out[n, r]`` = range class of region r's minimum beam range for each robot n
     in ``robots`` (indices into ``poses``; the other rows of ``out`` are left alone)."""
     region_min = np.empty(out.shape[1])
     for j in range(robots.shape[0]):
         n = robots[j]
         _classify_one(
-            free,
-            res,
-            origin_x,
-            origin_y,
-            poses[n, 0],
-            poses[n, 1],
-            poses[n, 2],
-            mount,
-            beam_cos,
-            beam_sin,
-            region_of_beam,
-            max_range_m,
-            low_m,
-            high_m,
-            region_min,
-            out[n],
-        )
+            free, res, origin_x, origin_y,
+            poses[n, 0], poses[n, 1], poses[n, 2],
+            mount, beam_cos, beam_sin,
+            region_of_beam, max_range_m, low_m, high_m, region_min, out[n],
+        )  # fmt: skip
 
 
 @njit(cache=True, inline="always")
@@ -342,16 +294,10 @@ def _segment_hits(free: np.ndarray, ax: float, ay: float, bx: float, by: float) 
 
 @njit(cache=True, inline="always")
 def _collides(
-    free: np.ndarray,
-    res: float,
-    origin_x: float,
-    origin_y: float,
-    x: float,
-    y: float,
-    theta: float,
-    footprint: np.ndarray,
-    radius_m: float,
-) -> bool:
+    free: np.ndarray, res: float, origin_x: float, origin_y: float,
+    x: float, y: float, theta: float,
+    footprint: np.ndarray, radius_m: float,
+) -> bool:  # fmt: skip
     """True if the footprint's boundary at pose (x, y, theta) touches an obstacle cell, or its origin does.
 
     Obstacle cells wholly inside the footprint are not looked for: a robot that starts clear and moves no
@@ -416,15 +362,9 @@ def _interior_hits(free: np.ndarray, poly: np.ndarray) -> bool:
 
 @njit(cache=True)
 def collides(
-    free: np.ndarray,
-    res: float,
-    origin_x: float,
-    origin_y: float,
-    poses: np.ndarray,
-    footprint: np.ndarray,
-    radius_m: float,
-    out: np.ndarray,
-) -> None:
+    free: np.ndarray, res: float, origin_x: float, origin_y: float,
+    poses: np.ndarray, footprint: np.ndarray, radius_m: float, out: np.ndarray,
+) -> None:  # fmt: skip
     """``out[n]`` = True if the footprint at ``poses[n]`` overlaps an obstacle cell (exact, interior too)."""
     poly = np.empty_like(footprint)
     for n in range(poses.shape[0]):
@@ -464,20 +404,10 @@ def _wrap_angle(a: float) -> float:
 
 @njit(cache=True, inline="always")
 def _move_one(
-    free: np.ndarray,
-    res: float,
-    origin_x: float,
-    origin_y: float,
-    pose: np.ndarray,
-    v_mps: float,
-    w_radps: float,
-    dt_s: float,
-    cycles: int,
-    footprint: np.ndarray,
-    radius_m: float,
-    max_substep_m: float,
-    collide: bool,
-) -> bool:
+    free: np.ndarray, res: float, origin_x: float, origin_y: float,
+    pose: np.ndarray, v_mps: float, w_radps: float, dt_s: float, cycles: int, footprint: np.ndarray,
+    radius_m: float, max_substep_m: float, collide: bool,
+) -> bool:  # fmt: skip
     """Advance one robot ``cycles`` control cycles in place; True if it stalled.
 
     Unicycle kinematics integrated exactly. A cycle is split into sub-steps that move no footprint point
@@ -519,99 +449,42 @@ def _move_one(
 
 @njit(cache=True)
 def move(
-    free: np.ndarray,
-    res: float,
-    origin_x: float,
-    origin_y: float,
-    poses: np.ndarray,
-    commands: np.ndarray,
-    dt_s: float,
-    cycles: int,
-    footprint: np.ndarray,
-    radius_m: float,
-    max_substep_m: float,
-    collide: bool,
+    free: np.ndarray, res: float, origin_x: float, origin_y: float,
+    poses: np.ndarray, commands: np.ndarray, dt_s: float, cycles: int, footprint: np.ndarray,
+    radius_m: float, max_substep_m: float, collide: bool,
     stalled: np.ndarray,
-) -> None:
+) -> None:  # fmt: skip
     """Batched kinematics with stall: move every robot ``cycles`` cycles of ``dt_s`` under its command."""
     for n in range(poses.shape[0]):
         stalled[n] = _move_one(
-            free,
-            res,
-            origin_x,
-            origin_y,
-            poses[n],
-            commands[n, 0],
-            commands[n, 1],
-            dt_s,
-            cycles,
-            footprint,
-            radius_m,
-            max_substep_m,
+            free, res, origin_x, origin_y,
+            poses[n], commands[n, 0], commands[n, 1], dt_s, cycles, footprint, radius_m, max_substep_m,
             collide,
-        )
+        )  # fmt: skip
 
 
 @njit(cache=True)
 def step_and_classify(
-    free: np.ndarray,
-    res: float,
-    origin_x: float,
-    origin_y: float,
-    poses: np.ndarray,
-    commands: np.ndarray,
-    dt_s: float,
-    cycles: int,
-    footprint: np.ndarray,
-    radius_m: float,
-    max_substep_m: float,
-    collide: bool,
-    mount: np.ndarray,
-    beam_cos: np.ndarray,
-    beam_sin: np.ndarray,
-    region_of_beam: np.ndarray,
-    max_range_m: float,
-    low_m: float,
-    high_m: float,
-    robots: np.ndarray,
-    stalled: np.ndarray,
-    classes: np.ndarray,
-) -> None:
+    free: np.ndarray, res: float, origin_x: float, origin_y: float,
+    poses: np.ndarray, commands: np.ndarray, dt_s: float, cycles: int, footprint: np.ndarray,
+    radius_m: float, max_substep_m: float, collide: bool,
+    mount: np.ndarray, beam_cos: np.ndarray, beam_sin: np.ndarray,
+    region_of_beam: np.ndarray, max_range_m: float, low_m: float, high_m: float, robots: np.ndarray,
+    stalled: np.ndarray, classes: np.ndarray,
+) -> None:  # fmt: skip
     """One learning step for the robots at indices ``robots`` in one call: move ``cycles`` cycles, then
     the fast state path. Other robots stay where they are and keep their rows of the outputs."""
     region_min = np.empty(classes.shape[1])
     for j in range(robots.shape[0]):
         n = robots[j]
         stalled[n] = _move_one(
-            free,
-            res,
-            origin_x,
-            origin_y,
-            poses[n],
-            commands[n, 0],
-            commands[n, 1],
-            dt_s,
-            cycles,
-            footprint,
-            radius_m,
-            max_substep_m,
+            free, res, origin_x, origin_y,
+            poses[n], commands[n, 0], commands[n, 1], dt_s, cycles, footprint, radius_m, max_substep_m,
             collide,
-        )
+        )  # fmt: skip
         _classify_one(
-            free,
-            res,
-            origin_x,
-            origin_y,
-            poses[n, 0],
-            poses[n, 1],
-            poses[n, 2],
-            mount,
-            beam_cos,
-            beam_sin,
-            region_of_beam,
-            max_range_m,
-            low_m,
-            high_m,
-            region_min,
-            classes[n],
-        )
+            free, res, origin_x, origin_y,
+            poses[n, 0], poses[n, 1], poses[n, 2],
+            mount, beam_cos, beam_sin,
+            region_of_beam, max_range_m, low_m, high_m, region_min, classes[n],
+        )  # fmt: skip
