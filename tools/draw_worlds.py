@@ -259,15 +259,30 @@ def _office() -> World:
     )
 
 
+HOSPITAL_DOOR_M = 0.9  # the hospital's small doors
+
+
 def _hospital() -> World:
     """40 x 18 m hospital floor: two long corridors, a pillared lobby, many rooms with 0.9 m doors."""
     b = _Builder(40.0, 18.0)
     b.outer_walls()
-    t_m = INNER_WALL_M
-    door_m = 0.9
     # The building's bottom-left corner is cut away: solid space outside the building.
     b.block(0.0, 0.0, 7.12, 4.42)
 
+    _hospital_top_and_corridor_1(b)
+    _hospital_middle_and_lobby(b)
+    _hospital_corridor_2_and_bottom(b)
+    # In corridor 1 heading east (0°) with its top wall on the left at 0.75 m, between two doors.
+    return b.build(
+        "hospital",
+        "hospital floor with long corridors, small doors, alcoves and pillars (test environment)",
+        (3.4, 13.33, 0.0),
+    )
+
+
+def _hospital_top_and_corridor_1(b: _Builder) -> None:
+    """The top row of rooms, corridor 1 below them and its alcove."""
+    door_m = HOSPITAL_DOOR_M
     # Top row of rooms, clear y 14.2..17.8, doors into corridor 1 below.
     top_partitions_m = [5.0, 9.0, 13.0, 17.5, 22.5, 27.0, 31.0, 35.0]
     for x_m in top_partitions_m:
@@ -277,17 +292,7 @@ def _hospital() -> World:
         14.08,
         0.2,
         39.8,
-        doors=[
-            (1.2, door_m),
-            (7.6, door_m),
-            (10.0, door_m),
-            (15.6, door_m),
-            (19.5, door_m),
-            (23.4, door_m),
-            (29.5, door_m),
-            (33.6, door_m),
-            (37.0, door_m),
-        ],
+        doors=[(n_m, door_m) for n_m in [1.2, 7.6, 10.0, 15.6, 19.5, 23.4, 29.5, 33.6, 37.0]],
     )
     # Columns standing out 0.3 m from corridor 1's top wall where partitions meet it.
     for x_m in [5.0, 13.0, 27.0, 35.0]:
@@ -305,6 +310,11 @@ def _hospital() -> World:
     # No corridor door for room x 31.62..35.88: it is the inner room of a suite (see the spine below).
     b.hwall(11.68, 23.0, 39.8, doors=[(24.0, door_m), (29.0, door_m)])
 
+
+def _hospital_middle_and_lobby(b: _Builder) -> None:
+    """The two middle blocks of rooms either side of the pillared lobby."""
+    t_m = INNER_WALL_M
+    door_m = HOSPITAL_DOOR_M
     # Middle-left block (x 0.2..17.0): upper rooms off corridor 1, lower rooms off corridor 2.
     b.vwall(17.0 - t_m, 6.72, 11.68)  # lobby's left wall
     b.hwall(9.2, 0.2, 16.88)  # spine between the two rows of rooms
@@ -329,6 +339,10 @@ def _hospital() -> World:
         for cy_m in [8.2, 10.2]:
             b.pillar(cx_m, cy_m)
 
+
+def _hospital_corridor_2_and_bottom(b: _Builder) -> None:
+    """Corridor 2, the bottom row of rooms and the bathroom."""
+    door_m = HOSPITAL_DOOR_M
     # Corridor 2, clear y 4.42..6.6; open over the lobby.
     b.hwall(6.6, 0.2, 17.0, doors=[(1.5, door_m), (5.0, door_m), (9.5, door_m), (14.0, door_m)])
     b.hwall(
@@ -353,12 +367,6 @@ def _hospital() -> World:
     # A bathroom in the bottom-right corner of room x 24.12..28.0, entered from that room.
     b.hwall(1.8, 26.38, 28.0)
     b.vwall(26.38, 0.2, 1.8, doors=[(0.6, door_m)])
-    # In corridor 1 heading east (0°) with its top wall on the left at 0.75 m, between two doors.
-    return b.build(
-        "hospital",
-        "hospital floor with long corridors, small doors, alcoves and pillars (test environment)",
-        (3.4, 13.33, 0.0),
-    )
 
 
 WORLDS: dict[str, World] = {w.name: w for w in (_small_room(), _office(), _hospital())}
