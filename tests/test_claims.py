@@ -13,34 +13,26 @@ from wallfollow.experiments.claims import (
     NOT_MEASURED,
     NOT_REPRODUCED,
     REPRODUCED,
-    Interval,
     all_of,
     claims_section,
     exceeds,
     paired,
     under,
 )
-
-
-def test_t_interval_matches_hand_computation() -> None:
-    iv = Interval.of_mean([1.0, 2.0, 3.0])
-    half = 4.302652729911275 * 1.0 / math.sqrt(3.0)  # t(0.975, 2) * s / sqrt(n)
-    assert iv.mean == 2.0 and iv.n == 3
-    assert iv.low == pytest.approx(2.0 - half) and iv.high == pytest.approx(2.0 + half)
+from wallfollow.experiments.stats import Interval
 
 
 def test_one_value_or_none_decides_nothing() -> None:
     one = Interval.of_mean([5.0])
-    assert (one.low, one.high) == (-math.inf, math.inf)
-    assert exceeds(one, 0.0) == INCONCLUSIVE
+    assert one.n == 1 and one.mean == 5.0 and not one.has_interval
+    assert exceeds(one, 0.0) == INCONCLUSIVE and under(one, 10.0) == INCONCLUSIVE
+    share = Interval.of_share(1, 1)
+    assert exceeds(share, 0.5) == INCONCLUSIVE and under(share, 0.5) == INCONCLUSIVE
     empty = Interval.of_mean([math.nan])
     assert empty.n == 0 and exceeds(empty, 0.0) == NOT_MEASURED and under(empty, 0.0) == NOT_MEASURED
 
 
-def test_exact_binomial_share() -> None:
-    iv = Interval.of_share(5, 10)
-    assert iv.mean == 0.5
-    assert iv.low == pytest.approx(0.18708, abs=1e-4) and iv.high == pytest.approx(0.81292, abs=1e-4)
+def test_share_verdicts_use_the_exact_interval() -> None:
     assert exceeds(Interval.of_share(19, 20), 0.5) == REPRODUCED
     assert exceeds(Interval.of_share(0, 20), 0.5) == NOT_REPRODUCED
     assert exceeds(Interval.of_share(7, 10), 0.5) == INCONCLUSIVE  # 70% of 10 is not enough to say
@@ -82,3 +74,18 @@ def test_a_noisy_higher_mean_is_inconclusive_not_reproduced() -> None:
     assert "**reproduced**" in hallway
     # claims without data say so instead of guessing
     assert any("hospital" in line and "**not measured**" in line for line in lines)
+
+
+def test_one_seed_is_inconclusive_and_shows_no_interval() -> None:
+    lines = claims_section(_results([1.0], [0.5]), {"c": (10, 12)})
+    hallway = next(line for line in lines if "narrow top hallway" in line)
+    assert "**inconclusive**" in hallway
+    assert "1.00 (1 seed: no interval)" in hallway and "∞" not in hallway and "[" not in hallway
+
+
+def test_a_bounded_quantity_keeps_its_range_in_the_claims() -> None:
+    # door passage share of 0 and 1: the t interval would reach far below 0 and above 1
+    results = [{"config": "c", "seed": s, "evals": {"12-hospital": {"door_passage_share": v}}}
+               for s, v in enumerate([0.0, 1.0])]  # fmt: skip
+    door = next(line for line in claims_section(results, {"c": (10, 12)}) if "doors" in line)
+    assert "50% [0%, 100%]" in door

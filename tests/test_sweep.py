@@ -15,7 +15,8 @@ from tests.conftest import assert_one_line_error
 from wallfollow.app.cli import main
 from wallfollow.config import StageConfig
 from wallfollow.errors import WallfollowError
-from wallfollow.experiments.sweep import load_sweep, run_sweep, seed_ranges, slugify
+from wallfollow.experiments.sweep import run_sweep
+from wallfollow.experiments.sweepfile import load_sweep, seed_ranges, slugify
 
 TINY = [
     "stages.0.episodes=10",
@@ -112,7 +113,7 @@ def test_done_seeds_are_not_run_again(pooled: tuple[Path, Path], monkeypatch: py
         trained.append([c.seed for c in cfgs])
         return real(cfgs, *args, **kwargs)
 
-    monkeypatch.setattr("wallfollow.experiments.sweep.train_many", counting)
+    monkeypatch.setattr("wallfollow.experiments.trial.train_many", counting)
     result = run_sweep(load_sweep(path), out, jobs=1, show_progress=False)
     assert (result.trained, result.skipped, trained) == (0, 8, [])
     assert {p: p.stat().st_mtime_ns for p in mtimes} == mtimes

@@ -316,6 +316,12 @@ def _from_dict(cls: type[Any], data: dict[str, Any], prefix: str = "") -> Any:
     return cls(**kwargs)
 
 
+def from_dict(data: dict[str, Any]) -> Config:
+    """A validated config from a plain dict of its fields (what ``to_dict`` gives); errors name the key."""
+    out: Config = validate(_from_dict(Config, data))
+    return out
+
+
 def to_dict(cfg: Config) -> dict[str, Any]:
     """Plain dict of every field (tuples as lists), ready for TOML."""
 

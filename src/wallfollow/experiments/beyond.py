@@ -3,8 +3,8 @@
 Each idea is a sweep file shipped in ``configs/sweeps/`` (see ``sweep.py``): its variants applied to the
 ``paper`` and ``robust`` bases, >= 20 seeds, evaluated in office and hospital. The report section has each
 sweep's table and one sentence per idea, computed from per-seed differences against the sweep's first
-variant (its baseline) with 95% intervals (``claims.Interval``): a difference is called higher or lower
-only when its whole interval is on one side of 0.
+variant (its baseline) with 95% intervals (``stats.Interval``): a difference is called higher or lower
+only when its whole interval is on one side of 0; one seed decides nothing.
 """
 
 from __future__ import annotations
@@ -16,8 +16,10 @@ from importlib import resources
 from pathlib import Path
 
 from wallfollow.errors import WallfollowError
-from wallfollow.experiments.claims import Interval
-from wallfollow.experiments.sweep import SweepResult, load_sweep, run_sweep
+from wallfollow.experiments.claims import INCONCLUSIVE, NOT_MEASURED
+from wallfollow.experiments.stats import Interval
+from wallfollow.experiments.sweep import SweepResult, run_sweep
+from wallfollow.experiments.sweepfile import load_sweep
 
 
 @dataclass(frozen=True)
@@ -93,8 +95,11 @@ def difference(
 
 
 def _direction(iv: Interval) -> str:
-    if iv.n < 2:
-        return "not measured"
+    """higher / lower / no clear difference; ``not measured`` without seeds, inconclusive with one."""
+    if iv.n == 0:
+        return NOT_MEASURED
+    if not iv.has_interval:
+        return INCONCLUSIVE
     if iv.low > 0:
         return "higher"
     if iv.high < 0:
@@ -115,7 +120,7 @@ def idea_summary(idea: Idea, result: SweepResult) -> str:
                     d = _direction(difference(result, base, variant, baseline, world, metric))
                 except WallfollowError:
                     continue
-                if d == "not measured":
+                if d in (NOT_MEASURED, INCONCLUSIVE):  # nothing to count without an interval
                     continue
                 total += 1
                 good = "lower" if metric in LOWER_IS_BETTER else "higher"
@@ -142,9 +147,8 @@ def idea_sentences(idea: Idea, result: SweepResult) -> list[str]:
                 except WallfollowError:  # a metric this world does not have
                     continue
                 label = f"{LABELS.get(metric, metric)} in {world}"
-                parts.append(
-                    f"{label} not measured" if iv.n < 2 else f"{label} {_direction(iv)} ({iv.text(3)})"
-                )
+                d = _direction(iv)
+                parts.append(f"{label} {d}" if d == NOT_MEASURED else f"{label} {d} ({iv.text(3)})")
             if parts:
                 out.append(f"*{variant}* against *{baseline}* on `{base}`: " + "; ".join(parts) + ".")
     return out

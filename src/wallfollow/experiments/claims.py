@@ -2,7 +2,8 @@
 
 A claim is *reproduced* when the whole interval lies on the claim's side of its threshold, *not
 reproduced* when the whole interval lies on the other side, and *inconclusive* when the interval
-straddles it (more seeds would decide). Means use the t interval over seeds; shares of seeds use the
+straddles it (more seeds would decide), and so is one seed, which gives no interval. The intervals are
+``stats.py``'s: means use the t interval over seeds within the metric's range; shares of seeds use the
 exact (Clopper-Pearson) binomial interval; comparisons of two measurements of the same seeds (hallway
 against elsewhere, hospital against office) use the t interval of the per-seed differences.
 """
@@ -10,67 +11,22 @@ against elsewhere, hospital against office) use the t interval of the per-seed d
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable
 from typing import Any
 
-import numpy as np
+from wallfollow.experiments.stats import Interval, over_seeds
 
 REPRODUCED, NOT_REPRODUCED, INCONCLUSIVE, NOT_MEASURED = (
     "reproduced", "not reproduced", "inconclusive", "not measured",
 )  # fmt: skip
 
 
-@dataclass(frozen=True)
-class Interval:
-    """A 95% interval [low, high] around an estimate from n samples (n = 0: nothing measured)."""
-
-    mean: float
-    low: float
-    high: float
-    n: int
-
-    @classmethod
-    def of_mean(cls, values: Sequence[float]) -> Interval:
-        """t interval of the mean of the finite values; one value gives an unbounded interval."""
-        x = np.array([v for v in values if math.isfinite(v)], dtype=np.float64)
-        if x.size == 0:
-            return cls(math.nan, math.nan, math.nan, 0)
-        if x.size < 2:
-            return cls(float(x[0]), -math.inf, math.inf, 1)
-        from wallfollow.experiments.plots import mean_ci  # the one t interval of the project
-
-        m, h = mean_ci(x)
-        mean, half = float(m), float(h)
-        return cls(mean, mean - half, mean + half, int(x.size))
-
-    @classmethod
-    def of_share(cls, successes: int, n: int) -> Interval:
-        """Exact binomial interval of a share of ``successes`` out of ``n``."""
-        if n == 0:
-            return cls(math.nan, math.nan, math.nan, 0)
-        from scipy import stats
-
-        ci = stats.binomtest(successes, n).proportion_ci(0.95, method="exact")
-        return cls(successes / n, float(ci.low), float(ci.high), n)
-
-    def text(self, digits: int = 2, percent: bool = False) -> str:
-        """``mean [low, high]`` for the report."""
-        if self.n == 0:
-            return "not measured"
-
-        def f(v: float) -> str:
-            if not math.isfinite(v):
-                return "∞" if v > 0 else "-∞"
-            return f"{v:.0%}" if percent else f"{v:.{digits}f}"
-
-        return f"{f(self.mean)} [{f(self.low)}, {f(self.high)}]"
-
-
 def exceeds(iv: Interval, threshold: float) -> str:
     """The claim "the quantity is above ``threshold``"."""
     if iv.n == 0:
         return NOT_MEASURED
+    if not iv.has_interval:
+        return INCONCLUSIVE
     if iv.low > threshold:
         return REPRODUCED
     if iv.high <= threshold:
@@ -82,6 +38,8 @@ def under(iv: Interval, threshold: float) -> str:
     """The claim "the quantity is below ``threshold``"."""
     if iv.n == 0:
         return NOT_MEASURED
+    if not iv.has_interval:
+        return INCONCLUSIVE
     if iv.high < threshold:
         return REPRODUCED
     if iv.low >= threshold:
@@ -139,7 +97,8 @@ def _values_of(results: list[dict[str, Any]], config: str) -> Values:
 
 
 def _mean(values: Values, key: str, metric: str) -> Interval:
-    return Interval.of_mean(list(values(key, metric).values()))
+    """The metric's interval over seeds, within its range."""
+    return over_seeds(metric, values(key, metric).values())
 
 
 def _bold(verdict: str) -> str:
@@ -147,71 +106,81 @@ def _bold(verdict: str) -> str:
 
 
 def _paragraphs(values: Values, s1: int, s2: int) -> list[str]:
-    k1s, k1o = f"{s1}-small_room", f"{s1}-office"
-    k2o, k2h = f"{s2}-office", f"{s2}-hospital"
-    out = []
+    """One paragraph per claim: small room, office after stage 1 and 2, hallway, hospital."""
+    return [
+        _small_room(values, s1),
+        *_office(values, s1, s2),
+        _hallway(values, f"{s2}-office"),
+        *_hospital(values, s2),
+    ]
+
+
+def _small_room(values: Values, s1: int) -> str:
+    k1s = f"{s1}-small_room"
     clean = values(k1s, "clean_follower")
     share = Interval.of_share(int(sum(clean.values())), len(clean))
     tib = _mean(values, k1s, "time_in_band")
-    out.append(
+    return (
         f"*After {s1} episodes it follows the wall in the small room (Fig. 2).* "
         f"{_bold(exceeds(share, 0.5))}: "
         f"{int(sum(clean.values()))}/{len(clean)} seeds are clean followers there, share "
         f"{share.text(percent=True)}; time in band {tib.text()}. (Reproduced when the share's interval "
         "is above one half.)"
     )
+
+
+def _office(values: Values, s1: int, s2: int) -> list[str]:
+    k1o, k2o = f"{s1}-office", f"{s2}-office"
     top1, top2 = _mean(values, k1o, "top_room_entry_share"), _mean(values, k2o, "top_room_entry_share")
     cov1, cov2 = _mean(values, k1o, "coverage"), _mean(values, k2o, "coverage")
-    out.append(
+    st = _mean(values, k2o, "stalls_per_100m")
+    return [
         f"*After {s1} episodes it fails to follow the wall through the office and does not enter the two "
         f"top rooms (Fig. 4).* {_bold(under(top1, 0.5))}: share of rollouts starting outside them that enter "
         f"a top room (room A or B, either side of the top hallway) {top1.text(percent=True)}; wall-line "
         f"coverage {cov1.text()} (after {s2}: {cov2.text()}). (Reproduced when the interval is below one "
-        "half.)"
-    )
-    st = _mean(values, k2o, "stalls_per_100m")
-    out.append(
+        "half.)",
         f"*After {s2} episodes it follows the wall in the office without collisions (Fig. 5).* "
         f"{_bold(under(st, 0.1))}: {st.text()} stalls per 100 m. (Reproduced when the interval is below 0.1 "
-        "stalls per 100 m.)"
-    )
-    out.append(
+        "stalls per 100 m.)",
         f"*After {s2} episodes it enters the rooms it goes by (Fig. 5).* {_bold(exceeds(top2, 0.5))}: share "
         f"of rollouts starting outside the top rooms that enter one {top2.text(percent=True)}; coverage "
-        f"{cov2.text()}. (Reproduced when the interval is above one half.)"
-    )
+        f"{cov2.text()}. (Reproduced when the interval is above one half.)",
+    ]
+
+
+def _hallway(values: Values, k2o: str) -> str:
     osc = paired(values, (k2o, "hallway_oscillation_per_m"), (k2o, "elsewhere_oscillation_per_m"))
     slow = paired(values, (k2o, "elsewhere_speed_mps"), (k2o, "hallway_speed_mps"))
     ho, eo = (
         _mean(values, k2o, "hallway_oscillation_per_m"),
         _mean(values, k2o, "elsewhere_oscillation_per_m"),
     )
-    out.append(
+    return (
         f"*In the narrow top hallway it oscillates and moves slowly (Fig. 5).* "
         f"{_bold(all_of(exceeds(osc, 0.0), exceeds(slow, 0.0)))}: turn switches per m {ho.text()} in the "
         f"hallway against {eo.text()} elsewhere, per-seed difference {osc.text()}; speed elsewhere minus "
         f"in the hallway {slow.text(3)} m/s ({osc.n} seeds reached the hallway). (Reproduced when both "
         "differences are above 0.)"
     )
+
+
+def _hospital(values: Values, s2: int) -> list[str]:
+    k2o, k2h = f"{s2}-office", f"{s2}-hospital"
     door = _mean(values, k2h, "door_passage_share")
-    out.append(
+    tib6, st6 = _mean(values, k2h, "time_in_band"), _mean(values, k2h, "stalls_per_100m")
+    z6, z5 = _mean(values, k2h, "zero_q_share"), _mean(values, k2o, "zero_q_share")
+    dz = paired(values, (k2h, "zero_q_share"), (k2o, "zero_q_share"))
+    return [
         f"*In the hospital it cannot enter the small (0.9 m) doors (Fig. 6).* {_bold(under(door, 0.5))}: "
         f"share of rollouts through any door {door.text(percent=True)}. (Reproduced when the interval is "
-        "below one half.)"
-    )
-    tib6, st6 = _mean(values, k2h, "time_in_band"), _mean(values, k2h, "stalls_per_100m")
-    out.append(
+        "below one half.)",
         f"*In the hospital it usually follows the wall but sometimes collides (Fig. 6).* "
         f"{_bold(all_of(exceeds(tib6, 0.5), exceeds(st6, 0.0)))}: time in band {tib6.text()}, "
         f"{st6.text()} stalls per 100 m. (Reproduced when time in band is above one half and stalls above "
-        "0.)"
-    )
-    z6, z5 = _mean(values, k2h, "zero_q_share"), _mean(values, k2o, "zero_q_share")
-    dz = paired(values, (k2h, "zero_q_share"), (k2o, "zero_q_share"))
-    out.append(
+        "0.)",
         f"*In the hospital it meets many '0' states (Q row all zero).* "
         f"{_bold(all_of(exceeds(dz, 0.0), exceeds(z6, 0.05)))}: share of state visits {z6.text(3)} there "
         f"against {z5.text(3)} in the office, per-seed difference {dz.text(3)}. (Reproduced when the "
-        "difference is above 0 and the hospital's share above 5%.)"
-    )
-    return out
+        "difference is above 0 and the hospital's share above 5%.)",
+    ]

@@ -5,12 +5,14 @@
 * :func:`plot_value_function` - max_a Q(s, a) of all 81 states as a 9 x 9 grid per snapshot, rows
   (R1, R2) and columns (R3, R4), the greedy action written in each cell, unvisited states hatched (Fig. 3).
 * :func:`plot_learning_curves` - per-episode length and return against episode, stages marked, mean and
-  95% band across seeds.
+  95% band across seeds (``stats.mean_band``: an episode's length never below 0 s).
 """
 
 from __future__ import annotations
 
 import csv
+import io
+import json
 import math
 from collections.abc import Sequence
 from pathlib import Path
@@ -19,14 +21,18 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from wallfollow.run.rundir import atomic_write_bytes
+from wallfollow.experiments.stats import bounds_of, mean_band
+from wallfollow.run.evaluate import load_trajectories
+from wallfollow.run.rundir import RunDir, atomic_write_bytes, load_q
+from wallfollow.sim.maps import load_map
 
 CLASS_LETTERS = ("L", "G", "H")  # LOW, GOOD, HIGH
 ACTION_LETTERS = ("F", "<", ">")  # forward, turn left, turn right
 MOVING_AVERAGE_EPISODES = 10
 
 
-def _figure(w_in: float, h_in: float) -> Any:
+def figure(w_in: float, h_in: float) -> Any:
+    """A matplotlib Figure of ``w_in`` x ``h_in`` inches on the Agg backend (no display needed)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -35,9 +41,8 @@ def _figure(w_in: float, h_in: float) -> Any:
     return Figure(figsize=(w_in, h_in), dpi=100)
 
 
-def _save(fig: Any, out: Path) -> Path:
-    import io
-
+def save_png(fig: Any, out: Path) -> Path:
+    """``fig`` as a PNG at ``out``, written atomically; returns ``out``."""
     buf = io.BytesIO()
     fig.savefig(buf, format="png")
     atomic_write_bytes(out, buf.getvalue())
@@ -55,7 +60,7 @@ def plot_trajectories(
     xmin, ymin, xmax, ymax = bounds_m
     sx, sy = xmax - xmin, ymax - ymin
     scale = min(12.0 / sx, 8.0 / sy)
-    fig = _figure(max(5.0, sx * scale + 1.5), max(4.0, sy * scale + 1.2))
+    fig = figure(max(5.0, sx * scale + 1.5), max(4.0, sy * scale + 1.2))
     ax = fig.add_subplot()
     k = max(1, math.ceil(occupied.shape[1] / 1000))  # pool big maps to about screen resolution
     if k > 1:
@@ -91,7 +96,7 @@ def plot_trajectories(
     ax.set_ylabel("y [m]")
     ax.set_title(title, fontsize=10)
     fig.tight_layout()
-    return _save(fig, out)
+    return save_png(fig, out)
 
 
 def state_grid(values: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -106,7 +111,7 @@ def plot_value_function(
 ) -> Path:
     """max_a Q(s, a) per snapshot (episode, Q (81, 3), visits or None), side by side on one colour scale."""
     n = len(snapshots)
-    fig = _figure(3.4 * n + 1.2, 4.2)
+    fig = figure(3.4 * n + 1.2, 4.2)
     fig.set_layout_engine("constrained")
     vmax = max([float(np.max(np.abs(q))) for _, q, _ in snapshots] + [1e-9])
     labels = [f"{CLASS_LETTERS[i % 3]}{CLASS_LETTERS[i // 3]}" for i in range(9)]  # R1 R2 / R3 R4
@@ -140,7 +145,7 @@ def plot_value_function(
         "> right); hatched = never visited",
         fontsize=9,
     )
-    return _save(fig, out)
+    return save_png(fig, out)
 
 
 def _hatch(c: int, r: int) -> Any:
@@ -170,18 +175,6 @@ def _moving_average(x: NDArray[np.float64], n: int) -> NDArray[np.float64]:
     return out
 
 
-def mean_ci(samples: NDArray[np.float64], axis: int = 0) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Mean and half-width of the 95% t interval over ``axis`` (half-width 0 for one sample)."""
-    from scipy import stats
-
-    n = samples.shape[axis]
-    mean = samples.mean(axis=axis)
-    if n < 2:
-        return mean, np.zeros_like(mean)
-    half = stats.t.ppf(0.975, n - 1) * samples.std(axis=axis, ddof=1) / math.sqrt(n)
-    return mean, np.asarray(half, dtype=np.float64)
-
-
 def plot_learning_curves(episode_files: Sequence[Path], out: Path, title: str) -> Path:
     """Episode length [s] and return against episode: mean over runs (10-episode moving average) with
     the 95% band across runs; vertical lines where a stage begins."""
@@ -189,14 +182,14 @@ def plot_learning_curves(episode_files: Sequence[Path], out: Path, title: str) -
     n = min(r["episode"].size for r in runs)
     episode = runs[0]["episode"][:n]
     stage = runs[0]["stage"][:n]
-    fig = _figure(9.0, 6.0)
+    fig = figure(9.0, 6.0)
     axes = fig.subplots(2, 1, sharex=True)
     for ax, key, label in ((axes[0], "sim_s", "episode length [s]"), (axes[1], "return", "return")):
         data = np.stack([_moving_average(r[key][:n], MOVING_AVERAGE_EPISODES) for r in runs])
-        mean, half = mean_ci(data)
+        mean, low, high = mean_band(data, bounds_of(key))  # an episode's length stays >= 0 s
         ax.plot(episode, mean, color="tab:blue", lw=1.2, label=f"mean of {len(runs)} run(s)")
-        if len(runs) > 1:
-            ax.fill_between(episode, mean - half, mean + half, color="tab:blue", alpha=0.25,
+        if low is not None and high is not None:
+            ax.fill_between(episode, low, high, color="tab:blue", alpha=0.25,
                             label="95% band across runs")  # fmt: skip
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
@@ -212,16 +205,12 @@ def plot_learning_curves(episode_files: Sequence[Path], out: Path, title: str) -
     axes[1].set_xlabel("episode")
     fig.suptitle(f"{title} ({MOVING_AVERAGE_EPISODES}-episode moving average)", fontsize=10)
     fig.tight_layout()
-    return _save(fig, out)
+    return save_png(fig, out)
 
 
 def plot_run(run_path: Path, out_dir: Path | None = None) -> list[Path]:
     """Every figure one run directory supports: learning curve, value function at its snapshots, and
     the trajectories of every ``eval/*.npz`` it holds. Returns the files written."""
-    from wallfollow.run.evaluate import load_trajectories
-    from wallfollow.run.rundir import RunDir, load_q
-    from wallfollow.sim.maps import load_map
-
     run = RunDir(run_path)
     out_dir = out_dir if out_dir is not None else run.path / "figures"
     written = []
@@ -236,13 +225,24 @@ def plot_run(run_path: Path, out_dir: Path | None = None) -> list[Path]:
         written.append(plot_value_function(loaded, out_dir / "value_function.png", run.path.name))
     for npz in sorted((run.path / "eval").glob("*.npz")):
         snapshot, _, world = npz.stem.partition("-")
-        grid = load_map(world).grid
+        grid = load_map(_evaluated_world(npz, world)).grid
         title = f"{run.path.name}: greedy after {snapshot} episodes in {world}"
         written.append(
             plot_trajectories(grid.occupied, grid.bounds_m, load_trajectories(npz),
                               out_dir / f"trajectories-{npz.stem}.png", title)
         )  # fmt: skip
     return written
+
+
+def _evaluated_world(npz: Path, label: str) -> str:
+    """The world an ``eval/*.npz`` was made in: its ``.json``'s ``world_path`` (a sweep's world file),
+    else the built-in world its name says."""
+    try:
+        record = json.loads(npz.with_suffix(".json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return label
+    path = record.get("world_path") if isinstance(record, dict) else None
+    return path if isinstance(path, str) else label
 
 
 def pick_snapshots(episodes: Sequence[int], n: int = 4) -> list[int]:

@@ -8,7 +8,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from wallfollow.experiments.plots import _figure, _save
+from wallfollow.experiments.plots import figure, save_png
+from wallfollow.experiments.sweepfile import slugify
 
 
 def plot_metric(
@@ -25,7 +26,7 @@ def plot_metric(
     import matplotlib
 
     n_var = len(variants)
-    fig = _figure(max(6.0, 3.0 + len(bases) * (0.6 + 0.3 * n_var)), 4.5)
+    fig = figure(max(6.0, 3.0 + len(bases) * (0.6 + 0.3 * n_var)), 4.5)
     fig.set_layout_engine("constrained")
     ax = fig.add_subplot()
     colours = matplotlib.colormaps["tab10" if n_var <= 10 else "tab20"]
@@ -60,7 +61,7 @@ def plot_metric(
     ax.set_title(title, fontsize=10)
     ax.grid(axis="y", alpha=0.3)
     fig.legend(loc="outside right upper", fontsize=8, title="variant", title_fontsize=8)
-    return _save(fig, out)
+    return save_png(fig, out)
 
 
 def plot_comparison(
@@ -68,8 +69,6 @@ def plot_comparison(
 ) -> list[Path]:
     """``out_dir/METRIC-WORLD.png`` for every (metric, axis label) in ``metrics`` and every world of a
     sweep's aggregate ``table`` (``sweep.aggregate``); returns the files written."""
-    from wallfollow.experiments.sweep import slugify
-
     bases = list(table["bases"])
     variants = [v["name"] for v in table["variants"]]
     n = len(table["seeds"])

@@ -169,6 +169,7 @@ def _region_motion(
 def extra_metrics(
     world: str, rollouts: list[Any], doors: Sequence[tuple[float, float, float, bool]] | None
 ) -> dict[str, float]:
+    """The claims' measures of the built-in worlds: office's top rooms and hallway, hospital's doors."""
     out: dict[str, float] = {}
     if world == "office":
         # only rollouts that start outside both top rooms can enter one
@@ -188,3 +189,18 @@ def extra_metrics(
         out["door_passage_share"] = float(np.mean([p > 0 for p in passages]))
         out["door_passages"] = float(np.mean(passages))
     return out
+
+
+def evaluation_metrics(
+    world: str,
+    rollouts: list[Rollout],
+    q: NDArray[np.float64],
+    line: NDArray[np.float64],
+    doors: Sequence[tuple[float, float, float, bool]] | None,
+) -> dict[str, Any]:
+    """Every metric of one greedy evaluation in ``world`` (a built-in name or a path): the rollout
+    metrics against the wall-following ``line``, the world's own measures and ``clean_follower``."""
+    metrics: dict[str, Any] = dict(rollout_metrics(rollouts, q, line))
+    metrics.update(extra_metrics(world, rollouts, doors))
+    metrics["clean_follower"] = clean_follower(rollouts)
+    return metrics
