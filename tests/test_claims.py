@@ -6,8 +6,6 @@ from __future__ import annotations
 import math
 from typing import Any
 
-import pytest
-
 from wallfollow.experiments.claims import (
     INCONCLUSIVE,
     NOT_MEASURED,

@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from tests.test_metrics import straight_run
 from wallfollow.experiments.stats import (
     BOUNDS,
     NON_NEGATIVE,
@@ -21,7 +22,6 @@ from wallfollow.experiments.stats import (
     t_half_width,
 )
 from wallfollow.run.metrics import evaluation_metrics
-from tests.test_metrics import straight_run
 
 T_975_2 = 4.302652729911275  # t(0.975, 2 degrees of freedom)
 T_975_1 = 12.706204736174707  # t(0.975, 1)
@@ -38,18 +38,17 @@ def test_t_interval_matches_hand_computation() -> None:
 def test_nan_and_none_are_not_seeds() -> None:
     iv = Interval.of_mean([1.0, math.nan, None, 3.0, math.inf])
     assert iv.n == 2 and iv.mean == 2.0
-    assert iv.high - iv.mean == pytest.approx(T_975_1 * math.sqrt(2.0) / math.sqrt(2.0))
+    assert iv.high - iv.mean == pytest.approx(T_975_1 * math.sqrt(2.0) / math.sqrt(2.0))  # s = sqrt(2)
 
 
 def test_bounds_clip_the_t_interval_only_where_it_leaves_the_range() -> None:
     shares = [0.2, 0.9]  # mean 0.55, half-width t(1) * 0.495 / sqrt(2) = 4.45: far outside [0, 1]
     iv = Interval.of_mean(shares, SHARE)
-    assert (iv.mean, iv.low, iv.high) == (pytest.approx(0.55), 0.0, 1.0)
+    assert iv.mean == pytest.approx(0.55) and (iv.low, iv.high) == (0.0, 1.0)
     free = Interval.of_mean(shares)
     assert free.low < 0.0 and free.high > 1.0
-    tight = Interval.of_mean([0.50, 0.52, 0.54], SHARE)  # well inside: not clipped
-    assert (tight.low, tight.high) == (Interval.of_mean([0.50, 0.52, 0.54]).low, Interval.of_mean(
-        [0.50, 0.52, 0.54]).high)  # fmt: skip
+    tight, free_tight = Interval.of_mean([0.50, 0.52, 0.54], SHARE), Interval.of_mean([0.50, 0.52, 0.54])
+    assert (tight.low, tight.high) == (free_tight.low, free_tight.high)  # well inside: not clipped
     durations = Interval.of_mean([1.0, 30.0], NON_NEGATIVE)
     assert durations.low == 0.0 and durations.high == pytest.approx(15.5 + T_975_1 * 14.5)
 
@@ -82,7 +81,7 @@ def test_cells_and_text_show_the_bounded_interval() -> None:
 
 def test_a_share_of_seeds_uses_the_exact_interval_and_metrics_their_bounds() -> None:
     clean = over_seeds("clean_follower", [1.0, 0.0, 1.0, None])
-    assert (clean.mean, clean.n) == (pytest.approx(2 / 3), 3)
+    assert clean.mean == pytest.approx(2 / 3) and clean.n == 3
     exact = Interval.of_share(2, 3)
     assert (clean.low, clean.high) == (exact.low, exact.high)
     stalls = over_seeds("stalls_per_100m", [0.0, 10.0])

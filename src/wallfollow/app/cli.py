@@ -233,7 +233,7 @@ def _add_reproduce(subparsers: Subparsers) -> None:
         help="the paper's protocol end to end for N seeds and both configs: train, evaluate, report",
         description="Train the paper and robust configs for N seeds each (in parallel), evaluate the "
         "snapshots after stage 1 and stage 2 in small_room, office and hospital, and write DIR/report.md "
-        "with the metrics (mean ± 95% CI over seeds), the figures and a verdict per paper claim.",
+        "with the metrics (mean [95% interval] over seeds), the figures and a verdict per paper claim.",
     )
     p.add_argument("--seeds", type=_positive_int, default=10, help="training seeds per config (default 10)")
     p.add_argument("--out", type=Path, default=Path("runs/reproduce"), help="output folder")
@@ -276,7 +276,7 @@ def _add_sweep(subparsers: Subparsers) -> None:
         help="a grid of config variants x seeds on a process pool or Ray: one table with 95%% CIs",
         description="Train every (base config, variant) of SWEEP.toml for its seeds (in lockstep), evaluate "
         "each final Q in the sweep's worlds, and write OUT/sweep.md, OUT/sweep.json and OUT/figures/: every "
-        "metric as mean ± 95% CI over seeds. Seeds already done with the same config are not run again.",
+        "metric as mean [95% interval] over seeds. Seeds done with the same config are not run again.",
     )
     p.add_argument("sweep", metavar="SWEEP.toml", type=Path, help="the sweep file (see README, Sweeps)")
     p.add_argument("--out", type=Path, default=None, help="output folder (default runs/sweeps/NAME)")

@@ -75,10 +75,16 @@ def check_plan(cfg: Config) -> None:
 
 
 def seed_blocks(seeds: int, blocks: int) -> list[tuple[int, ...]]:
-    """Seeds 0..seeds-1 in ``blocks`` contiguous blocks of nearly equal size (none empty)."""
+    """Seeds 0..seeds-1 in ``blocks`` contiguous blocks (none empty), sizes differing by at most one,
+    the larger ones first."""
     k = max(1, min(blocks, seeds))
-    bounds = [round(i * seeds / k) for i in range(k + 1)]
-    return [tuple(range(bounds[i], bounds[i + 1])) for i in range(k)]
+    size, larger = divmod(seeds, k)
+    out, start = [], 0
+    for i in range(k):
+        end = start + size + (i < larger)
+        out.append(tuple(range(start, end)))
+        start = end
+    return out
 
 
 def plan_trials(

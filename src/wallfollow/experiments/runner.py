@@ -9,6 +9,7 @@ raised again here with its message and where, so the CLI prints it as one line.
 
 from __future__ import annotations
 
+import logging
 import multiprocessing
 import os
 import queue as queue_module
@@ -18,6 +19,8 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from typing import Any, TypeVar
+
+from tqdm import tqdm
 
 from wallfollow.errors import WallfollowError
 
@@ -69,8 +72,6 @@ def import_ray() -> Any:
 @contextmanager
 def progress_bar(desc: str, total: int, unit: str, show: bool = True) -> Iterator[Report]:
     """A tqdm bar on stderr counting ``unit``s up to ``total``; yields its ``report(n)``."""
-    from tqdm import tqdm
-
     with tqdm(total=total, desc=desc, unit=unit, disable=not show or not total, file=sys.stderr,
               mininterval=0.5) as bar:  # fmt: skip
         yield bar.update
@@ -150,8 +151,6 @@ def _ray(
 ) -> Iterator[R]:
     """The items as Ray tasks: on the cluster at ``RAY_ADDRESS`` when set, else on a local Ray of ``jobs``
     CPUs (shut down at the end when started here). A cluster's nodes must share the output's filesystem."""
-    import logging
-
     if not items:
         return
     started = not ray.is_initialized()
