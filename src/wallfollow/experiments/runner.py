@@ -125,9 +125,7 @@ def _result(future: Future[R]) -> R:
     except WorkerError as exc:
         raise WallfollowError(exc.message, exc.where) from None
     except BrokenProcessPool:
-        raise WallfollowError(
-            "a worker process died (out of memory?); rerun with fewer --jobs (finished work is kept)"
-        ) from None
+        raise WallfollowError("a worker process died (out of memory?); rerun with fewer --jobs") from None
 
 
 def _drain(progress: Any, report: Report | None) -> None:
