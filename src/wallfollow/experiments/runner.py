@@ -18,11 +18,13 @@ from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
+from types import ModuleType
 from typing import Any, TypeVar
 
 from tqdm import tqdm
 
 from wallfollow.errors import WallfollowError
+from wallfollow.optional import import_ray
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -30,7 +32,6 @@ Report = Callable[[int], None]
 Work = Callable[[T, Report | None], R]
 
 BACKENDS = ("local", "ray")
-RAY_MISSING = "--backend ray needs the ray extra: pip install 'wallfollow[ray]'"
 POLL_S = 0.5  # how often the pool's progress queue is drained
 
 
@@ -58,15 +59,6 @@ class QueueReport:
 
     def __call__(self, n: int) -> None:
         self.queue.put(n)
-
-
-def import_ray() -> Any:
-    """The ray module, or a one-line error saying how to install it."""
-    try:
-        import ray
-    except ImportError:
-        raise WallfollowError(RAY_MISSING) from None
-    return ray
 
 
 @contextmanager
@@ -139,7 +131,7 @@ def _drain(progress: Any, report: Report | None) -> None:
 
 
 def _ray(
-    ray: Any,
+    ray: ModuleType,
     work: Work[T, R],
     items: Sequence[T],
     jobs: int | None,

@@ -7,7 +7,8 @@
 * One seed gives a mean and no interval, everywhere alike: tables print the mean alone, ``sweep.json``
   has no low / high, and a claim decides nothing (see ``claims.py``). No seed is "not measured".
 
-``scipy.stats`` is imported where it is used: it takes over a second to import, and the CLI should not.
+``scipy.stats`` is imported where an interval is computed: it takes over a second to import, which
+commands that only parse or draw (a sweep file's check, ``wallfollow plot``) need not pay.
 """
 
 from __future__ import annotations
