@@ -1,13 +1,41 @@
 """The agent's numba kernels: the epsilon-greedy behaviour and the table updates of L tabular learners.
 
-Arithmetic only; ``agent/behaviour.py`` and the learners validate and allocate. Compiled with bounds checks;
-their numpy oracles are in ``tests/naive_learners.py`` and agree bit for bit.
+Arithmetic only; ``agent/behaviour.py`` and the learners (``agent/base.py``) validate and allocate.
+Compiled with bounds checks; their numpy oracles are in ``tests/naive_learners.py`` and agree bit for bit.
+The per-learner functions (:func:`act_one`, :func:`update_one`) are inlined both into the batched kernels
+here and into the compiled episodes of ``run/_kernels.py``, so the two cannot drift apart.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from numba import njit
+
+# The table update a learner runs, read by :func:`update_one`; each learner class names its own.
+SARSA_LAMBDA, TRUE_ONLINE_SARSA, Q_LEARNING, WATKINS_Q, EXPECTED_SARSA, COUNT_ONLY = range(6)
+
+
+@njit(cache=True, inline="always")
+def act_one(q: np.ndarray, n: int, state: int, epsilon: float, u0: float, u1: float) -> int:
+    """Learner n's action in ``state`` from two uniforms in [0, 1): a uniformly random action from u1
+    when u0 < epsilon, else the greedy action, ties broken uniformly by u1."""
+    n_actions = q.shape[2]
+    if u0 < epsilon:
+        return min(int(u1 * n_actions), n_actions - 1)
+    best = q[n, state, 0]
+    ties = 1
+    for b in range(1, n_actions):
+        if q[n, state, b] > best:
+            best, ties = q[n, state, b], 1
+        elif q[n, state, b] == best:
+            ties += 1
+    pick = min(int(u1 * ties), ties - 1)
+    for b in range(n_actions):
+        if q[n, state, b] == best:
+            if pick == 0:
+                return b
+            pick -= 1
+    return n_actions - 1  # not reached: some action equals the maximum
 
 
 @njit(cache=True, boundscheck=True)
@@ -20,11 +48,9 @@ def epsilon_greedy(
     used: np.ndarray,
     out: np.ndarray,
 ) -> int:
-    """Action of learner n = ``learners[j]`` in ``states[j]`` from its next two uniforms
-    u = ``uniforms[n, used[n]]`` in [0, 1): a uniformly random action from u[1] when u[0] < epsilon[j],
-    else the greedy action, ties broken uniformly by u[1]. A learner whose uniforms are used up gets
-    ``out[j] = -1``; returns how many did."""
-    n_actions = q.shape[2]
+    """Action of learner n = ``learners[j]`` in ``states[j]`` (:func:`act_one`) from its next two uniforms
+    ``uniforms[n, used[n]]``. A learner whose uniforms are used up gets ``out[j] = -1``; returns how many
+    did."""
     missing = 0
     for j in range(learners.shape[0]):
         n = learners[j]
@@ -34,43 +60,15 @@ def epsilon_greedy(
             missing += 1
             continue
         used[n] = k + 1
-        u0, u1 = uniforms[n, k, 0], uniforms[n, k, 1]
-        if u0 < epsilon[j]:
-            out[j] = min(int(u1 * n_actions), n_actions - 1)
-            continue
-        row = q[n, states[j]]
-        best = row[0]
-        ties = 1
-        for b in range(1, n_actions):
-            if row[b] > best:
-                best, ties = row[b], 1
-            elif row[b] == best:
-                ties += 1
-        pick = min(int(u1 * ties), ties - 1)
-        for b in range(n_actions):
-            if row[b] == best:
-                if pick == 0:
-                    out[j] = b
-                    break
-                pick -= 1
+        out[j] = act_one(q, n, states[j], epsilon[j], uniforms[n, k, 0], uniforms[n, k, 1])
     return missing
 
 
-# --- table updates of L tabular learners (agent/), row j for learner n = learners[j] ---------------------
+# --- table updates of L tabular learners, learner n -------------------------------------------------------
 # Every element is computed with the same operations, in the same order, as the numpy oracles in
-# tests/naive_learners.py, so the two agree bit for bit.
-
-TRACE_REPLACING, TRACE_ACCUMULATING, TRACE_DUTCH = 0, 1, 2
-
-
-@njit(cache=True, inline="always")
-def _mark(e: np.ndarray, n: int, s: int, a: int, kind: int, alpha: float) -> None:
-    if kind == TRACE_REPLACING:
-        e[n, s, a] = 1.0
-    elif kind == TRACE_ACCUMULATING:
-        e[n, s, a] += 1.0
-    else:
-        e[n, s, a] = (1.0 - alpha) * e[n, s, a] + 1.0
+# tests/naive_learners.py, so the two agree bit for bit. A visit marks the eligibility of (s, a), after the
+# decay, as e(s, a) <- keep * e(s, a) + 1: keep is 0 for a replacing trace, 1 for an accumulating one and
+# 1 - alpha for a dutch one (agent/traces.py), so the kernels need no code for the trace kind.
 
 
 @njit(cache=True, inline="always")
@@ -87,100 +85,99 @@ def _add_scaled(q: np.ndarray, e: np.ndarray, n: int, step: float) -> None:
             q[n, x, y] += step * e[n, x, y]
 
 
-@njit(cache=True, boundscheck=True)
-def sarsa_lambda(
-    q: np.ndarray,
-    e: np.ndarray,
-    visits: np.ndarray,
-    learners: np.ndarray,
-    s: np.ndarray,
-    a: np.ndarray,
-    r: np.ndarray,
-    s2: np.ndarray,
-    a2: np.ndarray,
-    terminal: np.ndarray,
-    alpha: float,
-    gamma: float,
-    decay: float,
-    kind: int,
-    delta_out: np.ndarray,
-) -> None:
-    """Backward-view Sarsa(lambda): delta = r + gamma Q(s2, a2) - Q(s, a); e <- decay e; mark e(s, a);
-    Q += alpha delta e."""
-    for j in range(learners.shape[0]):
-        n = learners[j]
-        q_next = 0.0 if terminal[j] else q[n, s2[j], a2[j]]
-        delta = r[j] + gamma * q_next - q[n, s[j], a[j]]
-        _scale(e, n, decay)
-        _mark(e, n, s[j], a[j], kind, alpha)
-        _add_scaled(q, e, n, alpha * delta)
-        visits[n, s[j], a[j]] += 1
-        delta_out[j] = delta
+@njit(cache=True, inline="always")
+def _expected(q: np.ndarray, n: int, s2: int, epsilon: float) -> float:
+    """sum_b pi(b | s2) Q(s2, b) for the epsilon-greedy policy of :func:`act_one` (ties share its greedy
+    mass equally)."""
+    n_actions = q.shape[2]
+    best = q[n, s2].max()
+    ties = 0
+    for b in range(n_actions):
+        if q[n, s2, b] == best:
+            ties += 1
+    greedy_share = (1.0 - epsilon) / ties
+    explore_share = epsilon / n_actions
+    expected = 0.0
+    for b in range(n_actions):
+        expected += (explore_share + (greedy_share if q[n, s2, b] == best else 0.0)) * q[n, s2, b]
+    return expected
 
 
-@njit(cache=True, boundscheck=True)
-def true_online_sarsa(
+@njit(cache=True, inline="always")
+def update_one(
+    code: int,
     q: np.ndarray,
     e: np.ndarray,
     q_old: np.ndarray,
     visits: np.ndarray,
-    learners: np.ndarray,
-    s: np.ndarray,
-    a: np.ndarray,
-    r: np.ndarray,
-    s2: np.ndarray,
-    a2: np.ndarray,
-    terminal: np.ndarray,
-    alpha: float,
-    gamma: float,
-    decay: float,
-    delta_out: np.ndarray,
-) -> None:
-    """True online Sarsa(lambda) with one-hot features (Sutton and Barto 2018, section 12.8)."""
-    for j in range(learners.shape[0]):
-        n = learners[j]
-        q_sa = q[n, s[j], a[j]]
-        q_next = 0.0 if terminal[j] else q[n, s2[j], a2[j]]
-        delta = r[j] + gamma * q_next - q_sa
+    n: int,
+    s: int,
+    a: int,
+    r: float,
+    s2: int,
+    a2: int,
+    terminal: bool,
+    epsilon: float,
+    params: tuple[float, float, float, float],
+) -> float:
+    """One step of learner n's update ``code`` on (s, a, r, s2, a2); returns the TD error.
+
+    ``params`` = (alpha, gamma, decay = gamma * lambda, keep). The rules, in the learners' docstrings:
+    SARSA_LAMBDA      delta = r + gamma Q(s2, a2) - Q(s, a); e <- decay e; mark e(s, a); Q += alpha delta e
+    TRUE_ONLINE_SARSA Sutton and Barto 2018, section 12.8, with one-hot features (a dutch mark)
+    Q_LEARNING        Q(s, a) += alpha (r + gamma max_b Q(s2, b) - Q(s, a))
+    WATKINS_Q         mark e(s, a); Q += alpha delta e towards max_b Q(s2, b); e <- decay e if a2 is
+                      greedy in s2 (before this update), else e <- 0
+    EXPECTED_SARSA    Q(s, a) += alpha (r + gamma sum_b pi(b | s2) Q(s2, b) - Q(s, a)), pi at ``epsilon``
+    COUNT_ONLY        no change (a fixed rule); TD error 0
+    Every code counts the visit of (s, a).
+    """
+    alpha, gamma, decay, keep = params
+    visits[n, s, a] += 1
+    if code == SARSA_LAMBDA:
+        q_next = 0.0 if terminal else q[n, s2, a2]
+        delta = r + gamma * q_next - q[n, s, a]
         _scale(e, n, decay)
-        _mark(e, n, s[j], a[j], TRACE_DUTCH, alpha)
+        e[n, s, a] = keep * e[n, s, a] + 1.0
+        _add_scaled(q, e, n, alpha * delta)
+        return delta
+    if code == TRUE_ONLINE_SARSA:
+        q_sa = q[n, s, a]
+        q_next = 0.0 if terminal else q[n, s2, a2]
+        delta = r + gamma * q_next - q_sa
+        _scale(e, n, decay)
+        e[n, s, a] = keep * e[n, s, a] + 1.0
         correction = q_sa - q_old[n]
         _add_scaled(q, e, n, alpha * (delta + correction))
-        q[n, s[j], a[j]] -= alpha * correction
+        q[n, s, a] -= alpha * correction
         q_old[n] = q_next
-        visits[n, s[j], a[j]] += 1
-        delta_out[j] = delta
+        return delta
+    if code == Q_LEARNING:
+        best = 0.0 if terminal else q[n, s2].max()
+        delta = r + gamma * best - q[n, s, a]
+        q[n, s, a] += alpha * delta
+        return delta
+    if code == WATKINS_Q:
+        best = q[n, s2].max()
+        greedy = q[n, s2, a2] == best
+        delta = r + gamma * (0.0 if terminal else best) - q[n, s, a]
+        e[n, s, a] = keep * e[n, s, a] + 1.0
+        _add_scaled(q, e, n, alpha * delta)
+        _scale(e, n, decay if greedy else 0.0)
+        return delta
+    if code == EXPECTED_SARSA:
+        expected = 0.0 if terminal else _expected(q, n, s2, epsilon)
+        delta = r + gamma * expected - q[n, s, a]
+        q[n, s, a] += alpha * delta
+        return delta
+    return 0.0
 
 
 @njit(cache=True, boundscheck=True)
-def q_learning(
-    q: np.ndarray,
-    visits: np.ndarray,
-    learners: np.ndarray,
-    s: np.ndarray,
-    a: np.ndarray,
-    r: np.ndarray,
-    s2: np.ndarray,
-    terminal: np.ndarray,
-    alpha: float,
-    gamma: float,
-    delta_out: np.ndarray,
-) -> None:
-    """One-step Q-learning: Q(s, a) += alpha (r + gamma max_b Q(s2, b) - Q(s, a))."""
-    for j in range(learners.shape[0]):
-        n = learners[j]
-        best = 0.0 if terminal[j] else q[n, s2[j]].max()
-        delta = r[j] + gamma * best - q[n, s[j], a[j]]
-        q[n, s[j], a[j]] += alpha * delta
-        visits[n, s[j], a[j]] += 1
-        delta_out[j] = delta
-
-
-@njit(cache=True, boundscheck=True)
-def watkins_q(
-    q: np.ndarray,
-    e: np.ndarray,
-    visits: np.ndarray,
+def update(
+    code: int,
+    tables: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    params: tuple[float, float, float, float],
     learners: np.ndarray,
     s: np.ndarray,
     a: np.ndarray,
@@ -188,58 +185,14 @@ def watkins_q(
     s2: np.ndarray,
     a2: np.ndarray,
     terminal: np.ndarray,
-    alpha: float,
-    gamma: float,
-    decay: float,
-    kind: int,
-    delta_out: np.ndarray,
-) -> None:
-    """Watkins's Q(lambda): mark e(s, a); Q += alpha delta e with delta towards max_b Q(s2, b); then
-    e <- decay e if a2 is greedy in s2 (before this update), else e <- 0."""
-    for j in range(learners.shape[0]):
-        n = learners[j]
-        best = q[n, s2[j]].max()
-        greedy = q[n, s2[j], a2[j]] == best
-        delta = r[j] + gamma * (0.0 if terminal[j] else best) - q[n, s[j], a[j]]
-        _mark(e, n, s[j], a[j], kind, alpha)
-        _add_scaled(q, e, n, alpha * delta)
-        _scale(e, n, decay if greedy else 0.0)
-        visits[n, s[j], a[j]] += 1
-        delta_out[j] = delta
-
-
-@njit(cache=True, boundscheck=True)
-def expected_sarsa(
-    q: np.ndarray,
-    visits: np.ndarray,
-    learners: np.ndarray,
-    s: np.ndarray,
-    a: np.ndarray,
-    r: np.ndarray,
-    s2: np.ndarray,
-    terminal: np.ndarray,
     epsilon: np.ndarray,
-    alpha: float,
-    gamma: float,
     delta_out: np.ndarray,
 ) -> None:
-    """Expected Sarsa towards the epsilon-greedy policy of ``epsilon_greedy`` above (ties share its greedy
-    mass equally): Q(s, a) += alpha (r + gamma sum_b pi(b | s2) Q(s2, b) - Q(s, a))."""
-    n_actions = q.shape[2]
+    """:func:`update_one` for learner ``learners[j]`` on row j of the transition arrays; ``tables`` =
+    (Q, traces, Q_old, visits)."""
+    q, e, q_old, visits = tables
     for j in range(learners.shape[0]):
-        n = learners[j]
-        row = q[n, s2[j]]
-        best = row.max()
-        ties = 0
-        for b in range(n_actions):
-            if row[b] == best:
-                ties += 1
-        greedy_share = (1.0 - epsilon[j]) / ties
-        explore_share = epsilon[j] / n_actions
-        expected = 0.0
-        for b in range(n_actions):
-            expected += (explore_share + (greedy_share if row[b] == best else 0.0)) * row[b]
-        delta = r[j] + gamma * (0.0 if terminal[j] else expected) - q[n, s[j], a[j]]
-        q[n, s[j], a[j]] += alpha * delta
-        visits[n, s[j], a[j]] += 1
-        delta_out[j] = delta
+        delta_out[j] = update_one(
+            code, q, e, q_old, visits, learners[j], s[j], a[j], r[j], s2[j], a2[j], terminal[j], epsilon[j],
+            params,
+        )  # fmt: skip

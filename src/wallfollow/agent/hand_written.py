@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import NDArray
 
-from wallfollow.agent.base import FloatArray, IndexArray
+from wallfollow.agent import _kernels
+from wallfollow.agent.base import FloatArray, Learner
 from wallfollow.task.encoding import GOOD, HIGH, LOW, StateEncoder
 from wallfollow.task.reward import FORWARD, LEFT, RIGHT
 
@@ -48,8 +48,8 @@ def rule_table(encoder: StateEncoder, n_actions: int = 3) -> FloatArray:
     return table
 
 
-class HandWrittenFollower:
-    """L copies of the rule as a learner that does not learn: ``q`` is ``rule_table``, ``update`` leaves it.
+class HandWrittenFollower(Learner):
+    """L copies of the rule as a learner that does not learn: ``q`` is ``rule_table``, updates leave it.
 
     It runs through the same training and evaluation code as the learners, so its numbers are directly
     comparable. Visits are still counted (they show which states the rule meets).
@@ -60,25 +60,8 @@ class HandWrittenFollower:
         n_actions: number of actions.
     """
 
+    code = _kernels.COUNT_ONLY
+
     def __init__(self, n_learners: int, encoder: StateEncoder, n_actions: int = 3) -> None:
-        table = rule_table(encoder, n_actions)
-        self.q: FloatArray = np.repeat(table[None], n_learners, axis=0)
-        self.visits: NDArray[np.int64] = np.zeros(self.q.shape, dtype=np.int64)
-
-    def begin_episode(self, learners: IndexArray) -> None:
-        """Nothing: the rule keeps no per-episode state."""
-
-    def update(
-        self,
-        learners: IndexArray,
-        s: IndexArray,
-        a: IndexArray,
-        r: FloatArray,
-        s2: IndexArray,
-        a2: IndexArray,
-        terminal: NDArray[np.bool_],
-        epsilon: FloatArray,
-    ) -> FloatArray:
-        """Counts the visit and changes nothing else; returns zero TD errors."""
-        self.visits[learners, s, a] += 1
-        return np.zeros(learners.size)
+        super().__init__(n_learners, encoder.n_states, n_actions)
+        self.q[...] = rule_table(encoder, n_actions)

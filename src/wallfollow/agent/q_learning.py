@@ -2,15 +2,12 @@
 
 from __future__ import annotations
 
-import numpy as np
-from numpy.typing import NDArray
-
 from wallfollow.agent import _kernels
-from wallfollow.agent.base import FloatArray, IndexArray, check_step
-from wallfollow.agent.traces import check_trace_kind, trace_code
+from wallfollow.agent.base import Learner
+from wallfollow.agent.traces import check_trace_kind
 
 
-class QLearning:
+class QLearning(Learner):
     """L independent one-step Q-learners (Watkins 1989): Q(s, a) += alpha (r + gamma max Q(s', .) - Q(s, a)).
 
     Args:
@@ -21,36 +18,13 @@ class QLearning:
         gamma: discount.
     """
 
+    code = _kernels.Q_LEARNING
+
     def __init__(self, n_learners: int, n_states: int, n_actions: int, alpha: float, gamma: float) -> None:
-        self.alpha, self.gamma = alpha, gamma
-        shape = (n_learners, n_states, n_actions)
-        self.q: FloatArray = np.zeros(shape)
-        self.visits: NDArray[np.int64] = np.zeros(shape, dtype=np.int64)
-
-    def begin_episode(self, learners: IndexArray) -> None:
-        """Nothing: a one-step learner keeps no per-episode state."""
-
-    def update(
-        self,
-        learners: IndexArray,
-        s: IndexArray,
-        a: IndexArray,
-        r: FloatArray,
-        s2: IndexArray,
-        a2: IndexArray,
-        terminal: NDArray[np.bool_],
-        epsilon: FloatArray,
-    ) -> FloatArray:
-        """One Q-learning step per learner (``a2`` is not used); returns the TD errors delta."""
-        check_step(learners, s, a, r, s2, a2, terminal, epsilon)
-        delta = np.empty(learners.size)
-        _kernels.q_learning(
-            self.q, self.visits, learners, s, a, r, s2, terminal, self.alpha, self.gamma, delta
-        )
-        return delta
+        super().__init__(n_learners, n_states, n_actions, alpha, gamma)
 
 
-class WatkinsQ:
+class WatkinsQ(Learner):
     """L independent Watkins's Q(lambda) learners (Sutton and Barto 1998, section 7.6).
 
     Traces credit earlier pairs with the TD error towards max_a Q(s', a), but only while the behaviour
@@ -71,6 +45,8 @@ class WatkinsQ:
         trace: how a visit marks e(s, a): ``"replacing"``, ``"accumulating"`` or ``"dutch"``.
     """
 
+    code = _kernels.WATKINS_Q
+
     def __init__(
         self,
         n_learners: int,
@@ -82,33 +58,4 @@ class WatkinsQ:
         trace: str = "replacing",
     ) -> None:
         check_trace_kind(trace)
-        self.alpha, self.gamma, self.lam, self.trace = alpha, gamma, lam, trace
-        shape = (n_learners, n_states, n_actions)
-        self.q: FloatArray = np.zeros(shape)
-        self.traces: FloatArray = np.zeros(shape)
-        self.visits: NDArray[np.int64] = np.zeros(shape, dtype=np.int64)
-        self._decay = gamma * lam
-
-    def begin_episode(self, learners: IndexArray) -> None:
-        """Traces <- 0."""
-        self.traces[learners] = 0.0
-
-    def update(
-        self,
-        learners: IndexArray,
-        s: IndexArray,
-        a: IndexArray,
-        r: FloatArray,
-        s2: IndexArray,
-        a2: IndexArray,
-        terminal: NDArray[np.bool_],
-        epsilon: FloatArray,
-    ) -> FloatArray:
-        """One Watkins Q(lambda) step per learner; returns the TD errors delta."""
-        check_step(learners, s, a, r, s2, a2, terminal, epsilon)
-        delta = np.empty(learners.size)
-        _kernels.watkins_q(
-            self.q, self.traces, self.visits, learners, s, a, r, s2, a2, terminal, self.alpha, self.gamma,
-            self._decay, trace_code(self.trace), delta,
-        )  # fmt: skip
-        return delta
+        super().__init__(n_learners, n_states, n_actions, alpha, gamma, lam, trace, keeps_traces=True)

@@ -25,7 +25,9 @@ from wallfollow.agent.base import Learner
 from wallfollow.agent.behaviour import EpsilonGreedyBehaviour
 from wallfollow.config import Config
 from wallfollow.errors import WallfollowError
+from wallfollow.run import _kernels
 from wallfollow.run.checkpoint import Checkpoint, Checkpointer
+from wallfollow.run.noise import NoiseAhead
 from wallfollow.run.replay import failure_starts
 from wallfollow.run.rundir import RunDir
 from wallfollow.task.task import ENDS, WallFollowTasks
@@ -122,10 +124,13 @@ def train_many(
     resumes: Sequence[Checkpoint | None] | None = None,
 ) -> list[TrainResult]:
     """Train one learner per config in lockstep: configs that differ only in ``seed``, one robot each in
-    every stage's world, one kernel call per stage and state. Learner i draws only from its own
-    Generator and updates only its own table, so its run is byte-identical to ``train(cfgs[i])``.
+    every stage's world. Learner i draws only from its own Generator and updates only its own table, so
+    its run is byte-identical to ``train(cfgs[i])``.
 
-    On a stop request every learner finishes its current episode, checkpoints and returns.
+    Each call of the compiled loop (``run/_kernels.learn``) runs every learner of a stage on until its
+    episode ends or its next random draw is due; the draw is made here, from the learner's Generator, in
+    the order the step-by-step loop makes it. On a stop request every learner finishes its current
+    episode, checkpoints and returns.
     """
     cfg = _common(cfgs)
     n = len(cfgs)
@@ -133,19 +138,21 @@ def train_many(
     agent = make_learner(cfg.agent, n, tasks[0].encoder)
     behaviour = EpsilonGreedyBehaviour(n)
     book = _Learners(cfgs, runs, resumes, tasks, agent, behaviour, progress, stop)
-    s, a, eps, ret, rngs = book.s, book.a, book.eps, book.ret, book.rngs
+    rngs, noise = book.rngs, book.noise
+    learner, draws = (agent.code, agent.tables, agent.params), (behaviour.uniforms, behaviour.used)
+    compiled = [task.kernel_args() for task in tasks]
     book.begin(book.unfinished())
-    groups = book.groups()  # (stage, learners, index into per-learner arrays); changes at episode ends
-    while groups:
-        for k, idx, sel in groups:
-            out = tasks[k].step(idx, a[sel], rngs)
-            a2 = behaviour.act(agent.q, idx, out.states, eps[sel], rngs)
-            agent.update(idx, s[sel], a[sel], out.rewards, out.states, a2, out.terminated, eps[sel])
-            ret[sel] += out.rewards
-            s[sel], a[sel] = out.states, a2  # easy to overlook
-            if out.n_done:
-                book.end_episodes(tasks[k], idx, out.ends)  # log, snapshot, checkpoint, begin the next
-                groups = book.groups()
+    while groups := book.groups():  # (stage, its learners); changes at episode ends
+        for k, idx in groups:
+            status = np.empty(idx.size, dtype=np.int64)
+            _kernels.learn(compiled[k], learner, draws, book.episode, noise.args, idx, status)
+            for i, event in zip(idx.tolist(), status.tolist(), strict=True):
+                if event == _kernels.NEED_UNIFORMS:
+                    behaviour.refill(i, rngs[i])
+                elif event == _kernels.NEED_NOISE:  # rows up to the next refill at most
+                    noise.draw(i, rngs[i], behaviour.block - int(behaviour.used[i]) + 1)
+            if (status > 0).any():
+                book.end_episodes(tasks[k], idx[status > 0], status[status > 0])  # log, snapshot, next
     return book.finish()
 
 
@@ -178,6 +185,10 @@ class _Learners:
         self.s, self.a = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)  # state, next action
         self.stage = np.full(n, -1, dtype=np.int64)  # -1: not in an episode
         self.eps, self.ret, self.starts = np.zeros(n), np.zeros(n), np.zeros((n, 3))
+        # A step whose next action waits for uniforms: pending, its next state, reward and end code.
+        steps = (np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.int64), np.zeros(n), np.zeros(n, np.int64))
+        self.episode = (self.s, self.a, self.eps, self.ret, *steps)  # as the compiled loop takes them
+        self.noise = NoiseAhead(n, self.cfg.laser.beams, self.cfg.laser.noise_std_m)
         for i, ck in enumerate(resumes):
             if ck is not None:
                 _restore(ck, agent, i, self.rngs[i], self.results[i])
@@ -188,8 +199,9 @@ class _Learners:
     def unfinished(self) -> list[int]:
         return [i for i, r in enumerate(self.results) if len(r.episodes) < len(self.plan)]
 
-    def groups(self) -> list[tuple[int, NDArray[np.int64], Any]]:
-        return _groups(self.stage, len(self.tasks))
+    def groups(self) -> list[tuple[int, NDArray[np.int64]]]:
+        """(stage, learner indices) of every stage that has learners in an episode."""
+        return [(k, idx) for k in range(len(self.tasks)) if (idx := np.flatnonzero(self.stage == k)).size]
 
     def begin(self, learners: list[int]) -> None:
         """Start each learner's next episode, the learners of each stage together."""
@@ -217,13 +229,14 @@ class _Learners:
         sampled: NDArray[np.float64] = task.starts.sample(self.rngs[i], 1)[0]
         return sampled
 
-    def end_episodes(self, task: WallFollowTasks, idx: NDArray[np.int64], ends: NDArray[np.int8]) -> None:
-        """Log the episodes that ended, snapshot and checkpoint, and begin the learners' next ones."""
+    def end_episodes(self, task: WallFollowTasks, idx: NDArray[np.int64], ends: NDArray[np.int64]) -> None:
+        """Log the episodes of learners ``idx`` that ended with ``ends``, snapshot and checkpoint, and begin
+        the learners' next ones."""
         more = []
-        for j in np.flatnonzero(ends).tolist():
-            i = int(idx[j])
+        for i, end in zip(idx.tolist(), ends.tolist(), strict=True):
+            self.noise.settle(i, self.rngs[i])  # before any other draw, and before a checkpoint
             self.stage[i] = -1
-            if self._finish(i, task, int(ends[j])):
+            if self._finish(i, task, end):
                 more.append(i)
         self.begin(more)
 
@@ -257,19 +270,6 @@ class _Learners:
                 _snapshot(r, self.agent, i, 0, self.runs[i])
             r.wall_s = self.savers[i].wall_s()
         return self.results
-
-
-def _groups(stage: NDArray[np.int64], n_stages: int) -> list[tuple[int, NDArray[np.int64], Any]]:
-    """(stage, learner indices, index for per-learner arrays) of every stage that has learners."""
-    first = int(stage[0])
-    if first >= 0 and (stage == first).all():
-        return [(first, np.arange(stage.size, dtype=np.int64), slice(None))]
-    out = []
-    for k in range(n_stages):
-        idx = np.flatnonzero(stage == k)
-        if idx.size:
-            out.append((k, idx, idx))
-    return out
 
 
 def _common(cfgs: Sequence[Config]) -> Config:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -237,6 +238,18 @@ class World:
         if copy:
             return self._stalled.copy(), classes.copy()
         return self._stalled, classes
+
+    def kernel_args(self, regions: RangeRegions) -> tuple[Any, ...]:
+        """The arguments of :func:`step_and_classify` in its groups, for a compiled loop of a higher layer
+        that steps and senses these robots itself: (map, body, beams, sensing, poses, stalled, classes,
+        cycle_s). The arrays are the world's own; the loop changes poses, stall flags and classes in place.
+        """
+        self._use_regions(regions)
+        sensing = (self._region_of_beam, self._max_range_m, float(regions.low_m), float(regions.high_m))
+        return (
+            self._map, self._body, self._beams, sensing, self._poses, self._stalled, self._classes,
+            self.cycle_s,
+        )  # fmt: skip
 
     def collides(self, poses: FloatArray) -> BoolArray:
         """Whether the footprint at each pose (k, 3) touches an obstacle."""

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -22,12 +23,24 @@ from wallfollow.sim.robot import RobotModel
 from wallfollow.sim.starts import StartSampler
 from wallfollow.sim.world import Commands, World
 from wallfollow.task import _kernels
+from wallfollow.task._kernels import LOST_WALL, RUNNING, STALL, TIME
 from wallfollow.task.encoding import GOOD, HIGH, StateEncoder
 from wallfollow.task.reward import reward_table
 
+__all__ = [
+    "ENDS",
+    "LOST_WALL",
+    "RUNNING",
+    "STALL",
+    "TIME",
+    "Step",
+    "Steps",
+    "WallFollowTask",
+    "WallFollowTasks",
+]
+
 END_STALL, END_LOST_WALL, END_TIME = "stall", "lost_wall", "time"
-ENDS = ("", END_STALL, END_LOST_WALL, END_TIME)  # indexed by the end codes below
-RUNNING, STALL, LOST_WALL, TIME = 0, 1, 2, 3
+ENDS = ("", END_STALL, END_LOST_WALL, END_TIME)  # indexed by the end codes RUNNING, STALL, LOST_WALL, TIME
 
 IndexArray = NDArray[np.int64]
 
@@ -136,6 +149,25 @@ class WallFollowTasks:
         self._poses = self.world.poses_view
         self._powers = 3 ** np.arange(self.encoder.n_regions, dtype=np.int64)
         self._noisy_classes = np.zeros((n_robots, self.encoder.n_regions), dtype=np.int8)
+        # The rules' constants and each robot's episode so far, as the compiled rules take them.
+        self._rules = (
+            self._powers, self.encoder.reward_classes, self.rewards, float(self.stall_reward), GOOD, HIGH,
+            self.lost_states, self.max_states,
+        )  # fmt: skip
+        self._tracks = (self.was_good, self.high_run, self.steps, self.states, self._xy, self.distance_m)
+
+    @property
+    def noisy(self) -> bool:
+        """Whether the laser adds noise (then states come from full scans, not the fast path)."""
+        return self._noisy
+
+    def kernel_args(self) -> tuple[Any, ...]:
+        """Everything a compiled episode loop (``run/_kernels``) needs to step these robots by the task's
+        rules: the world's kernel groups (``World.kernel_args``), then the commands buffer, the action table
+        (3, 2), control cycles per state, the rules and the tracks. The arrays are the task's and the
+        world's own, changed in place."""
+        world = self.world.kernel_args(self.regions)
+        return (*world, self.commands, self._table, self.cycles, self._rules, self._tracks)
 
     def _sense(self, robots: IndexArray, rngs: Sequence[np.random.Generator]) -> NDArray[np.int64]:
         if self._noisy:
@@ -185,16 +217,11 @@ class WallFollowTasks:
                 Commands(cmd), self.cycles, self.regions, copy=False, robots=None if every else robots
             )
         k = robots.size
-        states, rewards = np.empty(k, dtype=np.int64), np.empty(k)
-        ends, terminated = np.empty(k, dtype=np.int8), np.empty(k, dtype=np.bool_)
+        states, rewards, ends = np.empty(k, dtype=np.int64), np.empty(k), np.empty(k, dtype=np.int8)
         n_done = _kernels.task_rules(
-            robots, classes, stalled, actions, self._powers, self.encoder.reward_classes, self.rewards,
-            self.stall_reward, GOOD, HIGH, self.lost_states, self.max_states, self._poses, self.was_good,
-            self.high_run, self.steps, self.states, self._xy, self.distance_m, states, rewards, ends,
-            terminated,
-        )  # fmt: skip
-        out = Steps(states, rewards, ends, terminated, int(n_done))
-        return out
+            robots, actions, classes, stalled, self._poses, self._rules, self._tracks, states, rewards, ends
+        )
+        return Steps(states, rewards, ends, (ends == STALL) | (ends == LOST_WALL), int(n_done))
 
 
 class WallFollowTask:

@@ -1,0 +1,333 @@
+"""Compiled episodes: the per-state loop of training and of greedy evaluation, in one numba call per event.
+
+The loop of one state is the simulator's step and fast state path (``sim/_kernels``), the task's rules
+(``task/_kernels``) and the learner's behaviour and update (``agent/_kernels``). Those layers keep their own
+kernels and know nothing of each other (sim knows nothing of learning, the agent nothing of the
+simulator); this module, in the run layer that already imports all three, is the one place that calls
+kernels of other files, and composes their per-robot functions into one compiled loop.
+
+Why its cache cannot go stale: numba's on-disk cache of a function is keyed on the content of the file
+that defines it, so a kernel that inlines another file's kernel would keep running the old code after an
+edit of that file. The kernels here are therefore compiled with :func:`_kernel`, whose cache is keyed on
+the content of this file *and of every module of the package it imports, transitively* (found from the
+source with ``ast``, so constants imported from another file count too). Editing any of those files changes
+the key, and numba recompiles. ``tests/test_episode_cache.py`` shows a plain cache going stale and this one
+not.
+
+Random draws stay exactly those of the step-by-step loop: the kernels draw nothing. A learner runs until it
+needs Python (``NEED_UNIFORMS``: its next action needs a fresh block of uniforms; ``NEED_NOISE``: its next
+scan needs laser noise; ``NEED_TIE``: a greedy rollout met tied maxima and needs its tie-break) or its
+episode ends (the task's end code); the caller draws from the robot's own Generator in the loop's order and
+calls again.
+"""
+
+from __future__ import annotations
+
+import ast
+import hashlib
+import math
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numba import njit
+from numba.core import caching
+from numba.core.dispatcher import Dispatcher
+
+from wallfollow.agent import _kernels as agent_kernels
+from wallfollow.sim import _kernels as sim_kernels
+from wallfollow.task import _kernels as task_kernels
+
+NEED_UNIFORMS, NEED_NOISE, NEED_TIE = -1, -2, -3  # events; an ended episode returns its end code (> 0)
+
+# --- a numba cache keyed on this file and every package module it imports --------------------------------
+
+
+@cache
+def _package_files(path: Path) -> tuple[Path, ...]:
+    """``path`` and the files of every module of its top-level package it imports, transitively, sorted."""
+    root = path.resolve().parent
+    while (root.parent / "__init__.py").is_file():
+        root = root.parent  # src/wallfollow for this file
+    seen: set[Path] = set()
+    todo = [path.resolve()]
+    while todo:
+        f = todo.pop()
+        if f not in seen:
+            seen.add(f)
+            todo.extend(_imported_files(f, root))
+    return tuple(sorted(seen))
+
+
+def _imported_files(f: Path, root: Path) -> list[Path]:
+    """The files of the modules of package ``root`` that ``f`` imports (absolute imports, read with ast)."""
+    out = []
+    for node in ast.walk(ast.parse(f.read_text(encoding="utf-8"))):
+        names: list[str] = []
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
+            names = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
+        for name in names:
+            parts = name.split(".")
+            if parts[0] == root.name:
+                base = root.joinpath(*parts[1:])
+                out += [c.resolve() for c in (base.with_suffix(".py"), base / "__init__.py") if c.is_file()]
+    return out
+
+
+def _stamp(path: str) -> tuple[tuple[str, str], ...]:
+    """(file name, sha256 of its content) of ``path`` and of every package module it imports."""
+    out = []
+    for f in _package_files(Path(path)):
+        out.append((f.name, hashlib.sha256(f.read_bytes()).hexdigest()))
+    return tuple(out)
+
+
+def _locator(base: Any) -> Any:
+    """numba's cache locator ``base`` (where the cache lives) with the stamp of :func:`_stamp`."""
+    return type(
+        f"Dependent{base.__name__}", (base,), {"get_source_stamp": lambda self: _stamp(self._py_file)}
+    )
+
+
+def _numba_locator(name: str) -> Any:
+    return getattr(caching, name, None) or getattr(caching, f"_{name}")  # older numba: _Name
+
+
+class _Impl(caching.CompileResultCacheImpl):
+    _locator_classes = [  # noqa: RUF012 (numba reads this class attribute)
+        _locator(_numba_locator(name))
+        for name in ("UserProvidedCacheLocator", "InTreeCacheLocator", "UserWideCacheLocator")
+    ]
+
+
+class _DependentCache(caching.FunctionCache):
+    _impl_class = _Impl
+
+
+def _kernel(fn: Any) -> Any:
+    """``njit(boundscheck=True)`` with the dependency-keyed on-disk cache."""
+    dispatcher = njit(boundscheck=True)(fn)
+    if isinstance(dispatcher, Dispatcher):  # not under NUMBA_DISABLE_JIT
+        # What njit(cache=True) does, with the cache class swapped (numba has no public hook for it).
+        dispatcher._cache = _DependentCache(dispatcher.py_func)  # type: ignore[attr-defined,no-untyped-call]
+    return dispatcher
+
+
+# --- one robot's step by the task's rules ---------------------------------------------------------------
+
+
+@njit(inline="always")
+def _noisy_classes(
+    ranges: np.ndarray, noise: np.ndarray, sensing: tuple[Any, ...], out_row: np.ndarray, mins: np.ndarray
+) -> None:
+    """Region classes of one noisy scan: each beam's range plus its noise, clipped to [0, max range] (as
+    ``World.scan`` does), and each region's minimum as LOW / GOOD / HIGH (as ``classify_ranges`` does)."""
+    region_of_beam, max_range_m, low_m, high_m = sensing
+    mins[:] = math.inf
+    for b in range(ranges.shape[0]):
+        r = region_of_beam[b]
+        if r >= 0:
+            reading = min(max(ranges[b] + noise[b], 0.0), max_range_m)
+            if reading < mins[r]:
+                mins[r] = reading
+    for r in range(out_row.shape[0]):
+        out_row[r] = 0 if mins[r] < low_m else (2 if mins[r] > high_m else 1)
+
+
+@njit(inline="always")
+def _step(
+    task: tuple[Any, ...], n: int, a: int, noise: np.ndarray, k: int, buffers: tuple[Any, ...]
+) -> tuple[int, float, int]:
+    """Robot n holds action a for the state's cycles, senses (the fast path, or a full scan plus noise row
+    ``noise[n, k]``) and goes through the task's rules: (next state, reward, end code)."""
+    (
+        free_map,
+        body,
+        beams,
+        sensing,
+        poses,
+        stalled,
+        classes,
+        cycle_s,
+        commands,
+        table,
+        cycles,
+        rules,
+        tracks,
+    ) = task
+    free, res, ox, oy = free_map
+    footprint, radius_m, substep_m, collide = body
+    mount, beam_cos, beam_sin = beams
+    region_of_beam, max_range_m, low_m, high_m = sensing
+    one, ranges, mins = buffers
+    commands[n, 0], commands[n, 1] = table[a, 0], table[a, 1]
+    one[0] = n
+    if noise.shape[1] == 0:
+        sim_kernels.step_and_classify(
+            free, res, ox, oy, poses, commands, cycle_s, cycles, footprint, radius_m, substep_m, collide,
+            mount, beam_cos, beam_sin, region_of_beam, max_range_m, low_m, high_m, one, stalled, classes,
+        )  # fmt: skip
+    else:
+        row = slice(n, n + 1)
+        sim_kernels.move(
+            free, res, ox, oy, poses[row], commands[row], cycle_s, cycles, footprint, radius_m, substep_m,
+            collide, stalled[row],
+        )  # fmt: skip
+        sim_kernels.scan(free, res, ox, oy, poses[row], mount, beam_cos, beam_sin, max_range_m, ranges)
+        _noisy_classes(ranges[0], noise[n, k], sensing, classes[n], mins)
+    return task_kernels.rule_one(n, a, classes, stalled, poses, rules, tracks)
+
+
+@njit(inline="always")
+def _buffers(task: tuple[Any, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Scratch arrays of :func:`_step`: the robot's index, one full scan, the regions' minima."""
+    beams, classes = task[2], task[6]
+    return np.empty(1, np.int64), np.empty((1, beams[1].shape[0])), np.empty(classes.shape[1])
+
+
+# --- training: epsilon-greedy episodes of L learners -----------------------------------------------------
+
+
+@njit(inline="always")
+def _learn_one(
+    task: tuple[Any, ...],
+    learner: tuple[Any, ...],
+    behaviour: tuple[Any, ...],
+    episode: tuple[Any, ...],
+    noise: tuple[Any, ...],
+    n: int,
+    buffers: tuple[Any, ...],
+) -> int:
+    code, tables, params = learner
+    q, e, q_old, visits = tables
+    uniforms, used = behaviour
+    s, a, eps, ret, pending, p_state, p_reward, p_end = episode
+    noise_rows, noise_used, noise_buf = noise
+    while True:
+        if not pending[n]:  # the step; kept while its next action waits for uniforms
+            if noise_buf.shape[1] and noise_used[n] >= noise_rows[n]:
+                return NEED_NOISE
+            p_state[n], p_reward[n], p_end[n] = _step(task, n, a[n], noise_buf, noise_used[n], buffers)
+            if noise_buf.shape[1]:
+                noise_used[n] += 1
+            pending[n] = True
+        k = used[n]
+        if k >= uniforms.shape[1]:
+            return NEED_UNIFORMS
+        used[n] = k + 1
+        s2, r, end = p_state[n], p_reward[n], p_end[n]
+        a2 = agent_kernels.act_one(q, n, s2, eps[n], uniforms[n, k, 0], uniforms[n, k, 1])
+        terminal = end == task_kernels.STALL or end == task_kernels.LOST_WALL
+        agent_kernels.update_one(
+            code, q, e, q_old, visits, n, s[n], a[n], r, s2, a2, terminal, eps[n], params
+        )
+        ret[n] += r
+        s[n], a[n] = s2, a2  # easy to overlook
+        pending[n] = False
+        if end != task_kernels.RUNNING:
+            return int(end)
+
+
+@_kernel
+def learn(
+    task: tuple[Any, ...],
+    learner: tuple[Any, ...],
+    behaviour: tuple[Any, ...],
+    episode: tuple[Any, ...],
+    noise: tuple[Any, ...],
+    learners: np.ndarray,
+    status: np.ndarray,
+) -> None:
+    """Run learner n = ``learners[j]`` (robot n of the task) until its episode ends or it needs a draw:
+    ``status[j]`` = the end code, ``NEED_UNIFORMS`` or ``NEED_NOISE``.
+
+    ``task`` is ``WallFollowTasks.kernel_args()``; ``learner`` = (update code, (Q, traces, Q_old, visits),
+    (alpha, gamma, decay, keep)); ``behaviour`` = (uniforms (L, block, 2), pairs used (L,)); ``episode`` =
+    (state, action, epsilon, return, step pending, its state, reward and end code), per learner;
+    ``noise`` = (rows drawn, rows used, noise (L, rows, beams)), rows 0 for a noise-free laser.
+    """
+    buffers = _buffers(task)
+    for j in range(learners.shape[0]):
+        status[j] = _learn_one(task, learner, behaviour, episode, noise, learners[j], buffers)
+
+
+# --- greedy rollouts of many robots, each on its own Q table ---------------------------------------------
+
+
+@njit(inline="always")
+def _roll_one(
+    task: tuple[Any, ...],
+    greedy: tuple[Any, ...],
+    noise: tuple[Any, ...],
+    record: tuple[Any, ...],
+    n: int,
+    buffers: tuple[Any, ...],
+) -> int:
+    q, table_of, picks, ties_out = greedy
+    noise_rows, noise_used, noise_buf = noise
+    poses_rec, states_rec, actions_rec, rewards_rec = record
+    poses, tracks = task[4], task[12]
+    steps, states = tracks[2], tracks[3]
+    n_actions = q.shape[2]
+    while True:
+        row = q[table_of[n], states[n]]
+        best, ties = row[0], 1
+        for b in range(1, n_actions):
+            if row[b] > best:
+                best, ties = row[b], 1
+            elif row[b] == best:
+                ties += 1
+        if ties > 1 and picks[n] < 0:
+            ties_out[n] = ties
+            return NEED_TIE
+        if noise_buf.shape[1] and noise_used[n] >= noise_rows[n]:
+            return NEED_NOISE
+        pick = picks[n] if ties > 1 else 0
+        picks[n] = -1
+        a = 0
+        for b in range(n_actions):
+            if row[b] == best:
+                if pick == 0:
+                    a = b
+                    break
+                pick -= 1
+        s2, r, end = _step(task, n, a, noise_buf, noise_used[n], buffers)
+        if noise_buf.shape[1]:
+            noise_used[n] += 1
+        t = steps[n]
+        poses_rec[n, t] = poses[n]
+        states_rec[n, t] = s2
+        actions_rec[n, t - 1] = a
+        rewards_rec[n, t - 1] = r
+        if end != task_kernels.RUNNING:
+            return end
+
+
+@_kernel
+def roll_out(
+    task: tuple[Any, ...],
+    greedy: tuple[Any, ...],
+    noise: tuple[Any, ...],
+    record: tuple[Any, ...],
+    robots: np.ndarray,
+    status: np.ndarray,
+) -> None:
+    """Run robot n = ``robots[j]`` greedily on its table until its episode ends or it needs a draw:
+    ``status[j]`` = the end code, ``NEED_TIE`` (its tied actions' count in ``ties[n]``; put the pick in
+    ``picks[n]``) or ``NEED_NOISE``.
+
+    ``greedy`` = (Q tables (M, S, A), table of each robot (N,), tie picks (N,), -1 for none, tie counts
+    (N,)); ``record`` = (poses (N, T + 1, 3), states (N, T + 1), actions (N, T), rewards (N, T)), row t
+    written after the robot's t-th step (row 0 by the caller). ``task`` and ``noise`` as for :func:`learn`.
+    """
+    buffers = _buffers(task)
+    for j in range(robots.shape[0]):
+        status[j] = _roll_one(task, greedy, noise, record, robots[j], buffers)
+
+
+def cache_key_files() -> tuple[Path, ...]:
+    """The files the compiled episodes' cache is keyed on: this one and every package module it imports."""
+    return _package_files(Path(__file__))
