@@ -11,9 +11,13 @@ import numpy as np
 import pytest
 
 from wallfollow.app.bench import METRICS, format_bench, random_free_poses, run_bench
+from wallfollow.config import apply_overrides, load_config
 from wallfollow.sim.maps import load_map
 
 KEYS = {key for key, _ in METRICS}
+LEARNING_KEYS = [f"train_{name}_{unit}" for name in ("paper", "robust") for unit in ("states_per_s", "s")]
+LEARNING_KEYS += ["train_paper_vs_fast_near_wall", "train_robust_vs_fast_near_wall"]
+LEARNING_KEYS += ["evaluate_states_per_s", "jit_compile_cold_s"]
 META_KEYS = {"rounds", "python", "numba", "numpy", "cpu", "time_s"}
 
 
@@ -34,7 +38,7 @@ def _check(result: dict[str, object], worlds: tuple[str, ...]) -> None:
 
 def test_run_bench_small() -> None:
     worlds = ("small_room", "office")
-    result = run_bench(worlds=worlds, rounds=1, n_poses=20, duration_s=0.01)
+    result = run_bench(worlds=worlds, rounds=1, n_poses=20, duration_s=0.01, learning=False)
     _check(result, worlds)
     assert result["meta"]["rounds"] == 1
     table = format_bench(result)
@@ -81,6 +85,9 @@ def test_bench_cli_json() -> None:
     result = json.loads(proc.stdout)
     factor = result.pop("learners10_realtime_factor")
     assert result.pop("learners10_robot_states_per_s") > 0 and factor > 0
+    for key in LEARNING_KEYS:
+        value = result.pop(key)
+        assert isinstance(value, float) and math.isfinite(value) and value > 0, (key, value)
     _check(result, ("office", "hospital"))
 
 
@@ -94,3 +101,24 @@ def test_learning_bench_reports_learners_realtime_factor() -> None:
     assert out["learners8_realtime_factor"] == pytest.approx(out["learners8_robot_states_per_s"] * 0.25 / 8)
     result = {"office": {"full_scans_per_s": 1.0}, "learners8_realtime_factor": 12.5, "meta": {}}
     assert "learners8_realtime_factor" in format_bench(result)
+
+
+def test_protocol_bench_times_each_config_and_the_evaluation() -> None:
+    from wallfollow.app.bench_learning import run_protocol_bench
+
+    short = ["stages.0.episodes=3", "stages.1.episodes=1", "stages.1.max_episode_s=10"]
+    cfgs = [apply_overrides(load_config(name), short) for name in ("paper", "robust")]
+    out = run_protocol_bench(rounds=1, configs=cfgs)
+    assert set(out) == {*LEARNING_KEYS[:4], "evaluate_states_per_s"}
+    assert all(math.isfinite(v) and v > 0 for v in out.values())
+
+
+def test_cold_compile_is_a_cold_run_less_a_warm_one() -> None:
+    """The measurement itself, on a script that compiles nothing but reports its cache directory's use."""
+    from wallfollow.app.bench_learning import jit_compile_cold_s
+
+    script = (
+        "import json, os, pathlib; d = pathlib.Path(os.environ['NUMBA_CACHE_DIR']); "
+        "cold = not (d / 'seen').exists(); (d / 'seen').touch(); print(json.dumps(5.0 if cold else 2.0))"
+    )
+    assert jit_compile_cold_s(script) == 3.0

@@ -2,8 +2,8 @@
 
 Arithmetic only; ``agent/behaviour.py`` and the learners (``agent/base.py``) validate and allocate.
 Compiled with bounds checks; their numpy oracles are in ``tests/naive_learners.py`` and agree bit for bit.
-The per-learner functions (:func:`act_one`, :func:`update_one`) are inlined both into the batched kernels
-here and into the compiled episodes of ``run/_kernels.py``, so the two cannot drift apart.
+The per-learner functions (:func:`act_one`, :func:`update_one`) are called both by the batched kernels here
+and by the compiled episodes of ``run/_kernels.py``, so the two cannot drift apart.
 """
 
 from __future__ import annotations
@@ -86,11 +86,21 @@ def _add_scaled(q: np.ndarray, e: np.ndarray, n: int, step: float) -> None:
 
 
 @njit(cache=True, inline="always")
+def _max(q: np.ndarray, n: int, s: int) -> float:
+    """max_b Q(s, b) of learner n (a loop: the same number as ``ndarray.max``, and quicker to compile)."""
+    best = q[n, s, 0]
+    for b in range(1, q.shape[2]):
+        if q[n, s, b] > best:
+            best = q[n, s, b]
+    return best
+
+
+@njit(cache=True, inline="always")
 def _expected(q: np.ndarray, n: int, s2: int, epsilon: float) -> float:
     """sum_b pi(b | s2) Q(s2, b) for the epsilon-greedy policy of :func:`act_one` (ties share its greedy
     mass equally)."""
     n_actions = q.shape[2]
-    best = q[n, s2].max()
+    best = _max(q, n, s2)
     ties = 0
     for b in range(n_actions):
         if q[n, s2, b] == best:
@@ -103,7 +113,7 @@ def _expected(q: np.ndarray, n: int, s2: int, epsilon: float) -> float:
     return expected
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, boundscheck=True)
 def update_one(
     code: int,
     q: np.ndarray,
@@ -153,12 +163,12 @@ def update_one(
         q_old[n] = q_next
         return delta
     if code == Q_LEARNING:
-        best = 0.0 if terminal else q[n, s2].max()
+        best = 0.0 if terminal else _max(q, n, s2)
         delta = r + gamma * best - q[n, s, a]
         q[n, s, a] += alpha * delta
         return delta
     if code == WATKINS_Q:
-        best = q[n, s2].max()
+        best = _max(q, n, s2)
         greedy = q[n, s2, a2] == best
         delta = r + gamma * (0.0 if terminal else best) - q[n, s, a]
         e[n, s, a] = keep * e[n, s, a] + 1.0

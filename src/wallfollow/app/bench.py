@@ -1,11 +1,12 @@
-"""Simulator throughput on the built-in worlds, as one JSON-ready dict (``wallfollow bench``).
+"""Simulator throughput on the built-in worlds, and in the same run the protocols' training and evaluation
+throughput, as one JSON-ready dict (``wallfollow bench``).
 
-Every figure is a rate (work units per second of wall-clock time on one core), the median over
+Every simulator figure is a rate (work units per second of wall-clock time on one core), the median over
 ``rounds`` rounds; each round times repeated calls for about ``duration_s``. Rounds interleave the
-measurements so that a slow moment of the machine does not hit one figure only. Later benchmarks (e.g.
-training throughput) add their own entries to the dict :func:`run_bench` returns.
-
-This module uses the simulator only: it must not import learning code.
+measurements so that a slow moment of the machine does not hit one figure only. The learning figures
+(``bench_learning.py``) follow in the same process, so that their ratio to the simulator's
+(``train_*_vs_fast_near_wall``: one learner's states per second over the office's
+``fast_states_near_wall_per_s``) compares numbers taken on the same machine at the same time.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from wallfollow.app.bench_learning import PROTOCOLS, jit_compile_cold_s, run_protocol_bench
 from wallfollow.errors import WallfollowError
 from wallfollow.sim.grid import OccupancyGrid
 from wallfollow.sim.laser import RangeRegions
@@ -183,8 +185,10 @@ def run_bench(
     seed: int = 0,
     n_poses: int = 1000,
     duration_s: float = 0.4,
+    learning: bool = True,
 ) -> dict[str, Any]:
-    """Benchmark the simulator on each world; returns ``{world: {metric: rate}, "meta": {...}}``.
+    """Benchmark the simulator on each world; returns ``{world: {metric: rate}, "meta": {...}}`` and, with
+    ``learning``, the protocol figures of ``bench_learning`` (single numbers, top level).
 
     Args:
         worlds: built-in world names or world files.
@@ -192,6 +196,7 @@ def run_bench(
         seed: seed of the random poses and commands.
         n_poses: robots (poses) per batched kernel call, N.
         duration_s: wall-clock time [s] each measurement runs for in each round.
+        learning: also time the protocols, evaluation and a cold compile (``bench_learning``).
     """
     if rounds < 1:
         raise WallfollowError(f"rounds must be at least 1, got {rounds}")
@@ -210,6 +215,13 @@ def run_bench(
     result: dict[str, Any] = {
         name: {key: statistics.median(vals) for key, vals in per.items()} for name, per in samples.items()
     }
+    if learning:
+        result.update(run_protocol_bench(rounds))
+        near_wall = result.get("office", {}).get("fast_states_near_wall_per_s")
+        for name in PROTOCOLS:
+            if near_wall:
+                result[f"train_{name}_vs_fast_near_wall"] = result[f"train_{name}_states_per_s"] / near_wall
+        result["jit_compile_cold_s"] = jit_compile_cold_s()
     result["meta"] = {
         "rounds": rounds,
         "n_poses": n_poses,

@@ -117,9 +117,12 @@ def _kernel(fn: Any) -> Any:
 
 
 # --- one robot's step by the task's rules ---------------------------------------------------------------
+# The helpers are compiled functions of their own, not inlined: each is compiled once and shared by both
+# loops, which keeps the cold compile short. ``noise is None`` (a noise-free laser) is decided when numba
+# compiles, so the noisy branch is not even compiled for the fast path.
 
 
-@njit(inline="always")
+@_kernel
 def _noisy_classes(
     ranges: np.ndarray, noise: np.ndarray, sensing: tuple[Any, ...], out_row: np.ndarray, mins: np.ndarray
 ) -> None:
@@ -137,35 +140,21 @@ def _noisy_classes(
         out_row[r] = 0 if mins[r] < low_m else (2 if mins[r] > high_m else 1)
 
 
-@njit(inline="always")
+@_kernel
 def _step(
-    task: tuple[Any, ...], n: int, a: int, noise: np.ndarray, k: int, buffers: tuple[Any, ...]
+    task: tuple[Any, ...], n: int, a: int, noise: np.ndarray | None, scratch: tuple[Any, ...]
 ) -> tuple[int, float, int]:
-    """Robot n holds action a for the state's cycles, senses (the fast path, or a full scan plus noise row
-    ``noise[n, k]``) and goes through the task's rules: (next state, reward, end code)."""
-    (
-        free_map,
-        body,
-        beams,
-        sensing,
-        poses,
-        stalled,
-        classes,
-        cycle_s,
-        commands,
-        table,
-        cycles,
-        rules,
-        tracks,
-    ) = task
+    """Robot n holds action a for the state's cycles, senses (the fast path, or a full scan plus the noise
+    row ``noise``) and goes through the task's rules: (next state, reward, end code)."""
+    free_map, body, beams, sensing, poses, stalled, classes, cycle_s, commands, table, cycles = task[:11]
     free, res, ox, oy = free_map
     footprint, radius_m, substep_m, collide = body
     mount, beam_cos, beam_sin = beams
     region_of_beam, max_range_m, low_m, high_m = sensing
-    one, ranges, mins = buffers
+    one, ranges, mins = scratch
     commands[n, 0], commands[n, 1] = table[a, 0], table[a, 1]
-    one[0] = n
-    if noise.shape[1] == 0:
+    if noise is None:
+        one[0] = n
         sim_kernels.step_and_classify(
             free, res, ox, oy, poses, commands, cycle_s, cycles, footprint, radius_m, substep_m, collide,
             mount, beam_cos, beam_sin, region_of_beam, max_range_m, low_m, high_m, one, stalled, classes,
@@ -177,12 +166,12 @@ def _step(
             collide, stalled[row],
         )  # fmt: skip
         sim_kernels.scan(free, res, ox, oy, poses[row], mount, beam_cos, beam_sin, max_range_m, ranges)
-        _noisy_classes(ranges[0], noise[n, k], sensing, classes[n], mins)
-    return task_kernels.rule_one(n, a, classes, stalled, poses, rules, tracks)
+        _noisy_classes(ranges[0], noise, sensing, classes[n], mins)
+    return task_kernels.rule_one(n, a, classes, stalled, poses, task[11], task[12])
 
 
 @njit(inline="always")
-def _buffers(task: tuple[Any, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _scratch(task: tuple[Any, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Scratch arrays of :func:`_step`: the robot's index, one full scan, the regions' minima."""
     beams, classes = task[2], task[6]
     return np.empty(1, np.int64), np.empty((1, beams[1].shape[0])), np.empty(classes.shape[1])
@@ -191,53 +180,13 @@ def _buffers(task: tuple[Any, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]
 # --- training: epsilon-greedy episodes of L learners -----------------------------------------------------
 
 
-@njit(inline="always")
-def _learn_one(
-    task: tuple[Any, ...],
-    learner: tuple[Any, ...],
-    behaviour: tuple[Any, ...],
-    episode: tuple[Any, ...],
-    noise: tuple[Any, ...],
-    n: int,
-    buffers: tuple[Any, ...],
-) -> int:
-    code, tables, params = learner
-    q, e, q_old, visits = tables
-    uniforms, used = behaviour
-    s, a, eps, ret, pending, p_state, p_reward, p_end = episode
-    noise_rows, noise_used, noise_buf = noise
-    while True:
-        if not pending[n]:  # the step; kept while its next action waits for uniforms
-            if noise_buf.shape[1] and noise_used[n] >= noise_rows[n]:
-                return NEED_NOISE
-            p_state[n], p_reward[n], p_end[n] = _step(task, n, a[n], noise_buf, noise_used[n], buffers)
-            if noise_buf.shape[1]:
-                noise_used[n] += 1
-            pending[n] = True
-        k = used[n]
-        if k >= uniforms.shape[1]:
-            return NEED_UNIFORMS
-        used[n] = k + 1
-        s2, r, end = p_state[n], p_reward[n], p_end[n]
-        a2 = agent_kernels.act_one(q, n, s2, eps[n], uniforms[n, k, 0], uniforms[n, k, 1])
-        terminal = end == task_kernels.STALL or end == task_kernels.LOST_WALL
-        agent_kernels.update_one(
-            code, q, e, q_old, visits, n, s[n], a[n], r, s2, a2, terminal, eps[n], params
-        )
-        ret[n] += r
-        s[n], a[n] = s2, a2  # easy to overlook
-        pending[n] = False
-        if end != task_kernels.RUNNING:
-            return int(end)
-
-
 @_kernel
 def learn(
     task: tuple[Any, ...],
     learner: tuple[Any, ...],
     behaviour: tuple[Any, ...],
     episode: tuple[Any, ...],
-    noise: tuple[Any, ...],
+    noise: tuple[Any, ...] | None,
     learners: np.ndarray,
     status: np.ndarray,
 ) -> None:
@@ -247,70 +196,70 @@ def learn(
     ``task`` is ``WallFollowTasks.kernel_args()``; ``learner`` = (update code, (Q, traces, Q_old, visits),
     (alpha, gamma, decay, keep)); ``behaviour`` = (uniforms (L, block, 2), pairs used (L,)); ``episode`` =
     (state, action, epsilon, return, step pending, its state, reward and end code), per learner;
-    ``noise`` = (rows drawn, rows used, noise (L, rows, beams)), rows 0 for a noise-free laser.
+    ``noise`` = (rows drawn, rows read, noise (L, rows, beams)), None for a noise-free laser.
     """
-    buffers = _buffers(task)
+    code, (q, e, q_old, visits), params = learner
+    uniforms, used = behaviour
+    s, a, eps, ret, pending, p_state, p_reward, p_end = episode
+    scratch = _scratch(task)
     for j in range(learners.shape[0]):
-        status[j] = _learn_one(task, learner, behaviour, episode, noise, learners[j], buffers)
+        n = learners[j]
+        while True:
+            if not pending[n]:  # the step; kept while its next action waits for uniforms
+                if noise is None:
+                    p_state[n], p_reward[n], p_end[n] = _step(task, n, a[n], None, scratch)
+                else:
+                    drawn, read, rows = noise
+                    if read[n] >= drawn[n]:
+                        status[j] = NEED_NOISE
+                        break
+                    p_state[n], p_reward[n], p_end[n] = _step(task, n, a[n], rows[n, read[n]], scratch)
+                    read[n] += 1
+                pending[n] = True
+            k = used[n]
+            if k >= uniforms.shape[1]:
+                status[j] = NEED_UNIFORMS
+                break
+            used[n] = k + 1
+            s2, r, end = p_state[n], p_reward[n], p_end[n]
+            a2 = agent_kernels.act_one(q, n, s2, eps[n], uniforms[n, k, 0], uniforms[n, k, 1])
+            terminal = end == task_kernels.STALL or end == task_kernels.LOST_WALL
+            agent_kernels.update_one(
+                code, q, e, q_old, visits, n, s[n], a[n], r, s2, a2, terminal, eps[n], params
+            )
+            ret[n] += r
+            s[n], a[n] = s2, a2  # easy to overlook
+            pending[n] = False
+            if end != task_kernels.RUNNING:
+                status[j] = end
+                break
 
 
 # --- greedy rollouts of many robots, each on its own Q table ---------------------------------------------
 
 
-@njit(inline="always")
-def _roll_one(
-    task: tuple[Any, ...],
-    greedy: tuple[Any, ...],
-    noise: tuple[Any, ...],
-    record: tuple[Any, ...],
-    n: int,
-    buffers: tuple[Any, ...],
-) -> int:
-    q, table_of, picks, ties_out = greedy
-    noise_rows, noise_used, noise_buf = noise
-    poses_rec, states_rec, actions_rec, rewards_rec = record
-    poses, tracks = task[4], task[12]
-    steps, states = tracks[2], tracks[3]
-    n_actions = q.shape[2]
-    while True:
-        row = q[table_of[n], states[n]]
-        best, ties = row[0], 1
-        for b in range(1, n_actions):
-            if row[b] > best:
-                best, ties = row[b], 1
-            elif row[b] == best:
-                ties += 1
-        if ties > 1 and picks[n] < 0:
-            ties_out[n] = ties
-            return NEED_TIE
-        if noise_buf.shape[1] and noise_used[n] >= noise_rows[n]:
-            return NEED_NOISE
-        pick = picks[n] if ties > 1 else 0
-        picks[n] = -1
-        a = 0
-        for b in range(n_actions):
-            if row[b] == best:
-                if pick == 0:
-                    a = b
-                    break
-                pick -= 1
-        s2, r, end = _step(task, n, a, noise_buf, noise_used[n], buffers)
-        if noise_buf.shape[1]:
-            noise_used[n] += 1
-        t = steps[n]
-        poses_rec[n, t] = poses[n]
-        states_rec[n, t] = s2
-        actions_rec[n, t - 1] = a
-        rewards_rec[n, t - 1] = r
-        if end != task_kernels.RUNNING:
-            return end
+@_kernel
+def _greedy_action(row: np.ndarray, pick: int) -> tuple[int, int]:
+    """(how many actions tie for the maximum of ``row``, the ``pick``-th of them (the first for 0))."""
+    best, ties = row[0], 1
+    for b in range(1, row.shape[0]):
+        if row[b] > best:
+            best, ties = row[b], 1
+        elif row[b] == best:
+            ties += 1
+    for b in range(row.shape[0]):
+        if row[b] == best:
+            if pick <= 0:
+                return ties, b
+            pick -= 1
+    return ties, row.shape[0] - 1  # not reached
 
 
 @_kernel
 def roll_out(
     task: tuple[Any, ...],
     greedy: tuple[Any, ...],
-    noise: tuple[Any, ...],
+    noise: tuple[Any, ...] | None,
     record: tuple[Any, ...],
     robots: np.ndarray,
     status: np.ndarray,
@@ -323,9 +272,38 @@ def roll_out(
     (N,)); ``record`` = (poses (N, T + 1, 3), states (N, T + 1), actions (N, T), rewards (N, T)), row t
     written after the robot's t-th step (row 0 by the caller). ``task`` and ``noise`` as for :func:`learn`.
     """
-    buffers = _buffers(task)
+    q, table_of, picks, ties_out = greedy
+    poses_rec, states_rec, actions_rec, rewards_rec = record
+    poses, tracks = task[4], task[12]
+    steps, states = tracks[2], tracks[3]
+    scratch = _scratch(task)
     for j in range(robots.shape[0]):
-        status[j] = _roll_one(task, greedy, noise, record, robots[j], buffers)
+        n = robots[j]
+        while True:
+            ties, a = _greedy_action(q[table_of[n], states[n]], picks[n])
+            if ties > 1 and picks[n] < 0:
+                ties_out[n] = ties
+                status[j] = NEED_TIE
+                break
+            if noise is None:
+                s2, r, end = _step(task, n, a, None, scratch)
+            else:
+                drawn, read, rows = noise
+                if read[n] >= drawn[n]:
+                    status[j] = NEED_NOISE
+                    break
+                s2, r, end = _step(task, n, a, rows[n, read[n]], scratch)
+                read[n] += 1
+            picks[n] = -1
+            t = steps[n]
+            for c in range(3):
+                poses_rec[n, t, c] = poses[n, c]
+            states_rec[n, t] = s2
+            actions_rec[n, t - 1] = a
+            rewards_rec[n, t - 1] = r
+            if end != task_kernels.RUNNING:
+                status[j] = end
+                break
 
 
 def cache_key_files() -> tuple[Path, ...]:

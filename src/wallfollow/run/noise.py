@@ -38,9 +38,9 @@ class NoiseAhead:
         self._before: list[Any] = [None] * n_robots  # each Generator's state before its chunk
 
     @property
-    def args(self) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]:
-        """(rows drawn, rows used, noise) as the compiled loops take them."""
-        return self.drawn, self.used, self.buffer
+    def args(self) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]] | None:
+        """(rows drawn, rows used, noise) as the compiled loops take them; None for a noise-free laser."""
+        return (self.drawn, self.used, self.buffer) if self.std_m > 0 else None
 
     def draw(self, n: int, rng: np.random.Generator, rows: int | None = None) -> None:
         """Draw robot n's next chunk (``rows`` at most) from its Generator; the previous one is used up."""

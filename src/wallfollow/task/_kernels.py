@@ -1,8 +1,8 @@
 """The task's numba kernels: the paper's episode rules (state, eq. 3 reward, lost wall, time cap).
 
 Arithmetic only; ``task/task.py`` documents the rules, validates and allocates. Compiled with bounds
-checks. :func:`rule_one` is inlined both into the batched :func:`task_rules` here and into the compiled
-episodes of ``run/_kernels.py``, so the rules exist once.
+checks. :func:`rule_one` is called both by the batched :func:`task_rules` here and by the compiled episodes
+of ``run/_kernels.py``, so the rules exist once.
 
 ``rules`` = (powers, reward_classes, rewards, stall_reward, good, high, lost_states, max_states): the
 encoder's digit weights 3**i, the reward region's class of every state, the eq. 3 table
@@ -22,7 +22,7 @@ from numba import njit
 RUNNING, STALL, LOST_WALL, TIME = 0, 1, 2, 3  # end codes; stall and lost wall terminate, time truncates
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, boundscheck=True)
 def rule_one(
     n: int,
     a: int,

@@ -8,6 +8,7 @@ Gymnasium env, the viewer and hand-driven tests: the rules exist once.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -87,6 +88,15 @@ def make_world(cfg: Config, loaded: LoadedMap, n_robots: int = 1) -> World:
     return World(loaded.grid, n_robots, robot, laser, loaded.collisions, cfg.episode.cycle_s)
 
 
+@functools.lru_cache(maxsize=32)
+def _start_sampler(loaded: LoadedMap, distance_m: float, tolerance_m: float, world: str) -> StartSampler:
+    """The start sampler of a map, its candidates found once (they take a tenth of a second on a large map;
+    the sampler is immutable, so tasks share it). Fails, naming the world, if it has no start pose."""
+    sampler = StartSampler(loaded.grid, distance_m, tolerance_m, where=world)
+    _ = sampler.candidates
+    return sampler
+
+
 class WallFollowTasks:
     """N robots following the wall on their left at delta_w = 0.75 m (Hoare's task), each in its own
     episode.
@@ -126,10 +136,9 @@ class WallFollowTasks:
         self.n_robots = n_robots
         self.encoder = StateEncoder(cfg.encoder)
         self.regions = self.encoder.regions
-        self.starts = StartSampler(
-            self.map.grid, cfg.episode.start_distance_m, cfg.episode.start_tolerance_m, where=world
+        self.starts = _start_sampler(
+            self.map, cfg.episode.start_distance_m, cfg.episode.start_tolerance_m, world
         )
-        _ = self.starts.candidates  # fail now, naming the world, if it has no start pose
         self.n_actions = 3
         self.commands = self.world.prepare_commands(np.zeros((n_robots, 2))).array  # every robot's
         self._table = self.world.robot.clip(action_commands(cfg))
