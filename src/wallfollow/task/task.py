@@ -8,9 +8,11 @@ Gymnasium env, the viewer and hand-driven tests: the rules exist once.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -22,12 +24,24 @@ from wallfollow.sim.robot import RobotModel
 from wallfollow.sim.starts import StartSampler
 from wallfollow.sim.world import Commands, World
 from wallfollow.task import _kernels
+from wallfollow.task._kernels import LOST_WALL, RUNNING, STALL, TIME
 from wallfollow.task.encoding import GOOD, HIGH, StateEncoder
 from wallfollow.task.reward import reward_table
 
+__all__ = [
+    "ENDS",
+    "LOST_WALL",
+    "RUNNING",
+    "STALL",
+    "TIME",
+    "Step",
+    "Steps",
+    "WallFollowTask",
+    "WallFollowTasks",
+]
+
 END_STALL, END_LOST_WALL, END_TIME = "stall", "lost_wall", "time"
-ENDS = ("", END_STALL, END_LOST_WALL, END_TIME)  # indexed by the end codes below
-RUNNING, STALL, LOST_WALL, TIME = 0, 1, 2, 3
+ENDS = ("", END_STALL, END_LOST_WALL, END_TIME)  # indexed by the end codes RUNNING, STALL, LOST_WALL, TIME
 
 IndexArray = NDArray[np.int64]
 
@@ -74,6 +88,15 @@ def make_world(cfg: Config, loaded: LoadedMap, n_robots: int = 1) -> World:
     return World(loaded.grid, n_robots, robot, laser, loaded.collisions, cfg.episode.cycle_s)
 
 
+@functools.lru_cache(maxsize=32)
+def _start_sampler(loaded: LoadedMap, distance_m: float, tolerance_m: float, world: str) -> StartSampler:
+    """The start sampler of a map, its candidates found once (they take a tenth of a second on a large map;
+    the sampler is immutable, so tasks share it). Fails, naming the world, if it has no start pose."""
+    sampler = StartSampler(loaded.grid, distance_m, tolerance_m, where=world)
+    _ = sampler.candidates
+    return sampler
+
+
 class WallFollowTasks:
     """N robots following the wall on their left at delta_w = 0.75 m (Hoare's task), each in its own
     episode.
@@ -113,10 +136,9 @@ class WallFollowTasks:
         self.n_robots = n_robots
         self.encoder = StateEncoder(cfg.encoder)
         self.regions = self.encoder.regions
-        self.starts = StartSampler(
-            self.map.grid, cfg.episode.start_distance_m, cfg.episode.start_tolerance_m, where=world
+        self.starts = _start_sampler(
+            self.map, cfg.episode.start_distance_m, cfg.episode.start_tolerance_m, world
         )
-        _ = self.starts.candidates  # fail now, naming the world, if it has no start pose
         self.n_actions = 3
         self.commands = self.world.prepare_commands(np.zeros((n_robots, 2))).array  # every robot's
         self._table = self.world.robot.clip(action_commands(cfg))
@@ -136,6 +158,25 @@ class WallFollowTasks:
         self._poses = self.world.poses_view
         self._powers = 3 ** np.arange(self.encoder.n_regions, dtype=np.int64)
         self._noisy_classes = np.zeros((n_robots, self.encoder.n_regions), dtype=np.int8)
+        # The rules' constants and each robot's episode so far, as the compiled rules take them.
+        self._rules = (
+            self._powers, self.encoder.reward_classes, self.rewards, float(self.stall_reward), GOOD, HIGH,
+            self.lost_states, self.max_states,
+        )  # fmt: skip
+        self._tracks = (self.was_good, self.high_run, self.steps, self.states, self._xy, self.distance_m)
+
+    @property
+    def noisy(self) -> bool:
+        """Whether the laser adds noise (then states come from full scans, not the fast path)."""
+        return self._noisy
+
+    def kernel_args(self) -> tuple[Any, ...]:
+        """Everything a compiled episode loop (``run/_kernels``) needs to step these robots by the task's
+        rules: the world's kernel groups (``World.kernel_args``), then the commands buffer, the action table
+        (3, 2), control cycles per state, the rules and the tracks. The arrays are the task's and the
+        world's own, changed in place."""
+        world = self.world.kernel_args(self.regions)
+        return (*world, self.commands, self._table, self.cycles, self._rules, self._tracks)
 
     def _sense(self, robots: IndexArray, rngs: Sequence[np.random.Generator]) -> NDArray[np.int64]:
         if self._noisy:
@@ -185,16 +226,11 @@ class WallFollowTasks:
                 Commands(cmd), self.cycles, self.regions, copy=False, robots=None if every else robots
             )
         k = robots.size
-        states, rewards = np.empty(k, dtype=np.int64), np.empty(k)
-        ends, terminated = np.empty(k, dtype=np.int8), np.empty(k, dtype=np.bool_)
+        states, rewards, ends = np.empty(k, dtype=np.int64), np.empty(k), np.empty(k, dtype=np.int8)
         n_done = _kernels.task_rules(
-            robots, classes, stalled, actions, self._powers, self.encoder.reward_classes, self.rewards,
-            self.stall_reward, GOOD, HIGH, self.lost_states, self.max_states, self._poses, self.was_good,
-            self.high_run, self.steps, self.states, self._xy, self.distance_m, states, rewards, ends,
-            terminated,
-        )  # fmt: skip
-        out = Steps(states, rewards, ends, terminated, int(n_done))
-        return out
+            robots, actions, classes, stalled, self._poses, self._rules, self._tracks, states, rewards, ends
+        )
+        return Steps(states, rewards, ends, (ends == STALL) | (ends == LOST_WALL), int(n_done))
 
 
 class WallFollowTask:
