@@ -19,11 +19,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from wallfollow.agent.policy import GreedyPolicy
 from wallfollow.config import Config
 from wallfollow.errors import WallfollowError
 from wallfollow.run import meta as run_meta
-from wallfollow.run.evaluate import Rollout, evaluate_policy, save_rollouts
+from wallfollow.run.evaluate import Rollout, evaluate_many, save_rollouts
 from wallfollow.run.metrics import evaluation_metrics, hospital_doors, json_safe, wall_line_points
 from wallfollow.run.rundir import RunDir, atomic_write_text
 from wallfollow.run.train import EpisodeLog, TrainResult, train_many
@@ -104,11 +103,9 @@ def run_trial(spec: TrialSpec, report: Report | None = None) -> list[SeedResult]
 
 
 def greedy_rollouts(cfg: Config, qs: Sequence[NDArray[np.float64]], point: EvalPoint) -> list[list[Rollout]]:
-    """Each Q's greedy rollouts at ``point``: the one place a trial calls evaluation."""
-    return [
-        evaluate_policy(cfg, GreedyPolicy(q), point.world, point.starts, point.cap_s, point.eval_seed)
-        for q in qs
-    ]
+    """Each Q's greedy rollouts at ``point``, every seed's starts in one batch: the one place a trial
+    calls evaluation."""
+    return evaluate_many(cfg, list(qs), point.world, point.starts, point.cap_s, point.eval_seed)
 
 
 def evaluate_points(
