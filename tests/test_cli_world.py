@@ -31,6 +31,11 @@ WORLD_KEYS = {
     "start_poses",
     "collisions",
     "warnings",
+    "notes",
+    "models",
+    "laser_height_m",
+    "body_z_m",
+    "collision_obstacle_fraction",
 }
 
 
@@ -113,7 +118,7 @@ def test_stage4_obstacle_return_turns_collisions_off(capsys: pytest.CaptureFixtu
     assert main(["world", str(world), "--json", "--stage4-obstacle-return"]) == 0
     info = json.loads(capsys.readouterr().out)
     assert info["collisions"] is False
-    assert any("obstacle_return" in w for w in info["warnings"])
+    assert any("obstacle_return" in n for n in info["notes"])
 
 
 def test_missing_world_in_subprocess(tmp_path: Path) -> None:

@@ -92,8 +92,48 @@ def test_bad_bitmaps_raise_project_error(tmp_path: Path) -> None:
     img = np.zeros((4, 4), dtype=np.uint8)
     with pytest.raises(WallfollowError, match="size"):
         OccupancyGrid.from_bitmap(_png(tmp_path / "z.png", img), (0.0, 1.0))
-    with pytest.raises(WallfollowError, match="multiple of 90"):
-        OccupancyGrid.from_bitmap(tmp_path / "z.png", (1.0, 1.0), (0, 0, 30.0))
+    with pytest.raises(WallfollowError, match="finite"):
+        OccupancyGrid.from_bitmap(tmp_path / "z.png", (1.0, 1.0), (0, math.nan, 0.0))
+
+
+def test_non_integer_cell_count_is_centred_as_stage_centres_it(tmp_path: Path) -> None:
+    """6.27 m at 0.02 m is 313.5 cells: Stage puts the map at -3.135 .. 3.135 m on cells anchored at 0."""
+    img = np.full((10, 627), 255, dtype=np.uint8)
+    img[:, 0] = img[:, -1] = 0  # one-pixel (0.01 m) walls at both ends
+    img[0, :] = img[-1, :] = 0
+    grid = OccupancyGrid.from_bitmap(_png(tmp_path / "w.png", img), (6.27, 0.1), (0, 0, 0), False, 0.02)
+    assert grid.origin_m == pytest.approx((-3.14, -0.06))
+    assert grid.shape == (6, 314)  # y: -0.05 .. 0.05 m on cells -3 .. 2
+    ix, _ = grid.world_to_cell(np.array([-3.13, 3.13]), np.array([0.0, 0.0]))
+    assert ix.tolist() == [0, 313]  # the end walls fill the cells holding -3.135 and 3.135 m
+    assert grid.occupied[3, 0] and grid.occupied[3, -1] and not grid.occupied[3, 1:-1].any()
+    np.testing.assert_array_equal(grid.occupied, grid.occupied[:, ::-1])  # symmetric about x = 0
+
+
+def test_placement_anchors_cells_at_the_world_origin(tmp_path: Path) -> None:
+    """A map posed off the cell lattice keeps its cells on it: its walls land where the world says."""
+    img = np.full((10, 10), 255, dtype=np.uint8)
+    img[:, 0] = 0
+    img[0, -1] = img[-1, -1] = 0  # corners fix the bounding box
+    grid = OccupancyGrid.from_bitmap(_png(tmp_path / "o.png", img), (1.0, 1.0), (0.03, 0.0, 0.0), False, 0.1)
+    assert grid.origin_m[0] == pytest.approx(-0.5)  # the wall at x in [-0.47, -0.37) starts in cell -5
+    assert grid.shape == (10, 11)
+    assert grid.occupied[:, 0].all() and grid.occupied[:, 1].all()  # [-0.5, -0.4) and [-0.4, -0.3)
+    assert not grid.occupied[5, 2:10].any()
+
+
+def test_any_rotation_turns_the_bitmap_about_its_centre(tmp_path: Path) -> None:
+    img = np.full((20, 20), 255, dtype=np.uint8)
+    img[0, 0] = img[19, 19] = 0  # the bounding box: the whole image
+    img[8:12, 14:20] = 0  # a block on the +x side, 0.6 m x 0.4 m, centred at (0.7, 0) m
+    grid = OccupancyGrid.from_bitmap(_png(tmp_path / "t.png", img), (2.0, 2.0), (1.0, 1.0, 30.0), False, 0.02)
+    c, s = math.cos(math.radians(30.0)), math.sin(math.radians(30.0))
+    centre = (1.0 + 0.7 * c, 1.0 + 0.7 * s)  # the block's centre, turned 30 deg about the map's centre
+    ix, iy = grid.world_to_cell(np.array([centre[0]]), np.array([centre[1]]))
+    assert grid.occupied[iy[0], ix[0]]
+    ix, iy = grid.world_to_cell(np.array([1.0 + 0.7 * c]), np.array([1.0 - 0.7 * s]))  # not turned
+    assert not grid.occupied[iy[0], ix[0]]
+    assert grid.occupied.sum() * 0.02**2 == pytest.approx(0.6 * 0.4 + 2 * 0.01, rel=0.35)
 
 
 def test_clearance_lower_bound_is_a_true_bound() -> None:

@@ -86,13 +86,17 @@ def test_autolab_world_has_boundary_walls(stage_worlds: Path) -> None:
     assert occ[0, :].all() and occ[-1, :].all() and occ[:, 0].all() and occ[:, -1].all()
 
 
-def test_obstacle_return_zero_warns_and_stays_solid_by_default(stage_worlds: Path) -> None:
+def test_obstacle_return_zero_is_noted_and_stays_solid_by_default(stage_worlds: Path) -> None:
     path = stage_worlds / "simple.world"
     solid = load_map(path)
     assert not all(fp.obstacle_return for fp in solid.spec.floorplans)
-    assert any("obstacle_return 0" in w for w in solid.warnings)
+    assert any("obstacle_return 0" in n for n in solid.notes)
     assert solid.collisions
-    assert not load_map(path, stage4_obstacle_return=True).collisions
+    assert solid.body is solid.grid
+    stage4 = load_map(path, stage4_obstacle_return=True)
+    assert not stage4.collisions
+    assert not stage4.body.occupied.any()  # robots pass through the walls...
+    assert np.array_equal(stage4.grid.occupied, solid.grid.occupied)  # ...which lasers still see
 
 
 # ---------------------------------------------------------------------------------------------------------

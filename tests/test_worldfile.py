@@ -86,10 +86,23 @@ def test_simple_world() -> None:
     assert world.robots[1].pose == pytest.approx((-3.946, -6.947, 45.0))
     for robot in world.robots:
         (laser,) = robot.lasers  # the 16 sonars of p2dx_sonar are not lasers
-        assert laser == LaserModelSpec("sicklaser", laser.pose, 0.0, 8.0, 180.0, 180)
+        assert laser == LaserModelSpec("sicklaser", laser.pose, 0.0, 8.0, 180.0, 180, laser.height_m)
         assert laser.pose == pytest.approx((0.0, 0.0, 0.0))
-    assert any("obstacle_return 0" in w and "'cave'" in w for w in world.warnings)
-    assert all(w.startswith("simple.world: ") for w in world.warnings)
+        # The sensor's rays: on the 0.22 m body, 0.1 m up the sick sensor's pose, half its 0.02 m size.
+        assert laser.height_m == pytest.approx(0.33)
+        assert robot.body_z_m == pytest.approx((0.0, 0.22))
+    assert world.laser_height_m == pytest.approx(0.33)
+    assert world.warnings == ()  # the Pioneer's velocity bounds are wallfollow's; nothing is lost
+    assert any("obstacle_return 0" in n and "'cave'" in n for n in world.notes)
+    assert all(n.startswith("simple.world: ") for n in world.notes)
+    (model,) = world.models  # the floorplan, as a model
+    assert (model.kind, model.floorplan, model.obstacle_return, model.ranger_visible) == (
+        "floorplan",
+        True,
+        False,
+        True,
+    )
+    assert model.bitmap is not None and model.bitmap.z_m == pytest.approx((0.0, 0.8))
 
 
 def test_everything_world() -> None:
@@ -113,12 +126,22 @@ def test_everything_world() -> None:
 
     warnings = world.warnings
     assert len(warnings) == len(set(warnings))
-    for type_name, count in [("puck", 3), ("silly", 2), ("create", 4), ("fiducial", 8), ("camera", 1)]:
+    # Only the robots' own sensors and gripper cannot be simulated; the pucks, the silly bitmaps and the
+    # Creates are models with bodies.
+    for type_name, count in [("fiducial", 8), ("gripper", 1), ("blobfinder", 1), ("camera", 1)]:
         matching = [w for w in warnings if f"'{type_name}'" in w]
         assert len(matching) == 1, (type_name, warnings)
         assert f"({count} instance" in matching[0]
-    assert sum("obstacle_return 0" in w and "'hospital'" in w for w in warnings) == 1
-    assert not any("'window'" in w or "'block'" in w or "p2dx" in w for w in warnings)
+    assert len(warnings) == 4, warnings
+    assert sum("obstacle_return 0" in n and "'hospital'" in n for n in world.notes) == 1
+    kinds = [m.kind for m in world.models]
+    assert {k: kinds.count(k) for k in set(kinds)} == {
+        "floorplan": 1,
+        "puck": 3,
+        "silly": 2,
+        "create": 4,
+        "bumper": 4,  # each Create's bumper array: a sensor without a body
+    }
 
 
 def test_autolab_world_has_no_pioneers() -> None:
@@ -127,9 +150,11 @@ def test_autolab_world_has_no_pioneers() -> None:
     assert floorplan.bitmap.name == "autolab.png"
     assert floorplan.size_m == pytest.approx((20.0, 20.0))
     assert floorplan.boundary is True
-    assert world.robots == ()
-    assert any("'cb'" in w and "30 instances" in w for w in world.warnings), world.warnings
-    assert any("'charger'" in w and "15 instances" in w for w in world.warnings)
+    assert world.robots == ()  # the Chatterboxes are Creates: static obstacles, not simulated robots
+    assert world.warnings == ()
+    kinds = [m.kind for m in world.models]
+    assert (kinds.count("cb"), kinds.count("charger")) == (30, 15)
+    assert world.laser_height_m == pytest.approx(0.23)  # no robot: the built-in worlds' laser
 
 
 def test_tokens_keep_their_lines() -> None:
@@ -312,8 +337,9 @@ def test_stage2_poses_and_stage3_lasers(tmp_path: Path) -> None:
     assert (stage2_map.size_m, stage2_map.pose) == ((30.0, 20.0), (1.0, 2.0, 45.0))
     old, defaults = world.robots
     assert old.pose == (1.5, -2.0, 30.0)
-    assert old.lasers == (LaserModelSpec("sick_laser", (0.1, 0.2, 45.0), 0.1, 12.0, 270.0, 541),)
-    assert defaults.lasers == (LaserModelSpec("laser", (0.0, 0.0, 0.0), 0.0, 8.0, 180.0, 180),)
+    # Stage 3 lasers: a 0.2 m tall laser model on the 0.22 m Pioneer, its rays half way up.
+    assert old.lasers == (LaserModelSpec("sick_laser", (0.1, 0.2, 45.0), 0.1, 12.0, 270.0, 541, 0.32),)
+    assert defaults.lasers == (LaserModelSpec("laser", (0.0, 0.0, 0.0), 0.0, 8.0, 180.0, 180, 0.32),)
 
 
 def test_laser_mount_composes_ranger_and_sensor_poses(tmp_path: Path) -> None:
@@ -359,10 +385,12 @@ def test_inheritance_overrides_and_snapshots(tmp_path: Path) -> None:
         (2, 3, -90),
     )
     # without sick.inc, `sicklaser` is an undefined type: read as a Stage 3 laser with Stage's defaults
-    assert first.lasers == (LaserModelSpec("sicklaser", (0.0, 0.0, 0.0), 0.0, 8.0, 180.0, 180),)
+    assert first.lasers == (LaserModelSpec("sicklaser", (0.0, 0.0, 0.0), 0.0, 8.0, 180.0, 180, 0.32),)
     assert second.name == "inst" and second.pose == (1.0, 1.0, 0.0)
     assert [laser.pose for laser in second.lasers] == [(0.0, 0.0, 0.0), (0.0, 0.1, 180.0)]
-    assert any("'base'" in w and "1 instance" in w for w in world.warnings)
+    # `base` is now a bare position model: a robot wallfollow does not simulate, so a static obstacle.
+    assert [(m.kind, m.name, len(m.blocks)) for m in world.models] == [("base", "not a pioneer", 1)]
+    assert world.warnings == ()
 
 
 def test_stock_defines_through_inheritance(tmp_path: Path) -> None:
@@ -398,14 +426,16 @@ def test_skipped_things_warn_once_each(tmp_path: Path) -> None:
     interval_sim 50
     """
     world = load_worldfile(_write(tmp_path, "k.world", text))
-    assert world.floorplans == ()
+    assert world.floorplans == ()  # a floorplan without a bitmap is a model: a box of its size
+    assert [(m.kind, m.name) for m in world.models] == [("floorplan", "empty")]
     assert len(world.robots) == 2
     warnings = world.warnings
-    assert len(warnings) == len(set(warnings)) == 6, warnings
+    assert len(warnings) == len(set(warnings)) == 4, warnings
     assert all(w.startswith("k.world: ") for w in warnings)
-    expected = ["'empty'", "'zorg' (2 instances; not defined", "'velocity_bounds'", "'omni'", "'fiducial' (2"]
-    for fragment in [*expected, "'interval_sim'"]:
+    expected = ["'zorg' (2 instances; not defined", "'velocity_bounds'", "'omni'", "'fiducial' (2"]
+    for fragment in expected:
         assert sum(fragment in w for w in warnings) == 1, (fragment, warnings)
+    assert [n.split(": ")[1] for n in world.notes] == ["interval_sim"]  # simulated its own way
 
 
 def test_parse_worldfile_keeps_syntax(tmp_path: Path) -> None:

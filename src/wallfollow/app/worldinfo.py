@@ -13,7 +13,6 @@ import numpy as np
 
 from wallfollow.errors import WallfollowError
 from wallfollow.sim.maps import LoadedMap, robot_model_for
-from wallfollow.sim.starts import StartSampler
 
 if TYPE_CHECKING:  # matplotlib itself loads only when a PNG is drawn
     from matplotlib.axes import Axes
@@ -21,14 +20,16 @@ if TYPE_CHECKING:  # matplotlib itself loads only when a PNG is drawn
 
 
 def world_info(loaded: LoadedMap) -> dict[str, Any]:
-    """What ``wallfollow world --json`` prints: the map, its robots and lasers, start poses, warnings.
+    """What ``wallfollow world --json`` prints: the map, its robots and lasers, its models (per kind, how
+    many went into the laser and collision layers, and why the others did not), start poses, warnings
+    (what cannot be simulated) and notes (what wallfollow simulates its own way).
 
     Raises:
         WallfollowError: the map has no start pose (no free cell at the start distance from a wall).
     """
     grid = loaded.grid
     path = str(loaded.spec.path)
-    start_poses = StartSampler(grid, where=path).count
+    start_poses = loaded.start_sampler(where=path).count
     ny, nx = grid.shape
     return {
         "name": loaded.name,
@@ -38,6 +39,9 @@ def world_info(loaded: LoadedMap) -> dict[str, Any]:
         "resolution_m": grid.resolution_m,
         "bounds_m": list(grid.bounds_m),
         "obstacle_fraction": grid.obstacle_fraction,
+        "collision_obstacle_fraction": loaded.body.obstacle_fraction,
+        "laser_height_m": loaded.spec.laser_height_m,
+        "body_z_m": list(loaded.spec.body_z_m),
         "robots": [
             {
                 "name": r.name,
@@ -56,9 +60,11 @@ def world_info(loaded: LoadedMap) -> dict[str, Any]:
             }
             for r in loaded.spec.robots
         ],
+        "models": loaded.models,
         "start_poses": start_poses,
         "collisions": loaded.collisions,
         "warnings": list(loaded.warnings),
+        "notes": list(loaded.notes),
     }
 
 
@@ -76,7 +82,9 @@ def format_world_info(info: dict[str, Any]) -> str:
         f"world        {info['name']}  ({info['path']})",
         f"extent       {sx:.2f} m x {sy:.2f} m, x [{xmin:.2f}, {xmax:.2f}] m, y [{ymin:.2f}, {ymax:.2f}] m",
         f"grid         {ny} x {nx} cells (ny x nx) at {info['resolution_m']:g} m/cell",
-        f"obstacles    {100.0 * info['obstacle_fraction']:.2f} % of cells",
+        f"obstacles    {100.0 * info['obstacle_fraction']:.2f} % of cells seen by the laser at "
+        f"{info['laser_height_m']:.3g} m, {100.0 * info['collision_obstacle_fraction']:.2f} % hit by the "
+        "body",
         f"collisions   {'on' if info['collisions'] else 'off (Stage 4 obstacle_return 0)'}",
         f"start poses  {info['start_poses']}",
         f"robots       {len(info['robots'])}",
@@ -89,8 +97,17 @@ def format_world_info(info: dict[str, Any]) -> str:
                 f"    laser {las['model']}: {_format_pose(las['pose'])} (mount),"
                 f" range {las['range_max_m']:g} m, fov {las['fov_deg']:g} deg, {las['samples']} samples"
             )
+    lines.append(f"models       {sum(m['models'] for m in info['models'].values())}")
+    for kind, m in info["models"].items():
+        skipped = "; ".join(f"{n} skipped: {why}" for why, n in m["skipped"].items())
+        lines.append(
+            f"  {kind}: {m['models']}, {m['laser']} seen by the laser, {m['collision']} hit by the body"
+            + (f"; {skipped}" if skipped else "")
+        )
     lines.append(f"warnings     {len(info['warnings'])}")
     lines.extend(f"  {w}" for w in info["warnings"])
+    lines.append(f"notes        {len(info['notes'])}")
+    lines.extend(f"  {n}" for n in info["notes"])
     return "\n".join(lines)
 
 

@@ -147,7 +147,7 @@ def _step(
     """Robot n holds action a for the state's cycles, senses (the fast path, or a full scan plus the noise
     row ``noise``) and goes through the task's rules: (next state, reward, end code)."""
     free_map, body, beams, sensing, poses, stalled, classes, cycle_s, commands, table, cycles = task[:11]
-    free, res, ox, oy = free_map
+    free, free_body, res, ox, oy = free_map  # the laser's layer and the body's, on one frame
     footprint, radius_m, substep_m, collide = body
     mount, beam_cos, beam_sin = beams
     region_of_beam, max_range_m, low_m, high_m = sensing
@@ -156,14 +156,15 @@ def _step(
     if noise is None:
         one[0] = n
         sim_kernels.step_and_classify(
-            free, res, ox, oy, poses, commands, cycle_s, cycles, footprint, radius_m, substep_m, collide,
-            mount, beam_cos, beam_sin, region_of_beam, max_range_m, low_m, high_m, one, stalled, classes,
+            free_body, free, res, ox, oy, poses, commands, cycle_s, cycles, footprint, radius_m, substep_m,
+            collide, mount, beam_cos, beam_sin, region_of_beam, max_range_m, low_m, high_m, one, stalled,
+            classes,
         )  # fmt: skip
     else:
         row = slice(n, n + 1)
         sim_kernels.move(
-            free, res, ox, oy, poses[row], commands[row], cycle_s, cycles, footprint, radius_m, substep_m,
-            collide, stalled[row],
+            free_body, res, ox, oy, poses[row], commands[row], cycle_s, cycles, footprint, radius_m,
+            substep_m, collide, stalled[row],
         )  # fmt: skip
         sim_kernels.scan(free, res, ox, oy, poses[row], mount, beam_cos, beam_sin, max_range_m, ranges)
         _noisy_classes(ranges[0], noise, sensing, classes[n], mins)

@@ -465,20 +465,20 @@ def move(
 
 @njit(cache=True)
 def step_and_classify(
-    free: np.ndarray, res: float, origin_x: float, origin_y: float,
+    free_body: np.ndarray, free: np.ndarray, res: float, origin_x: float, origin_y: float,
     poses: np.ndarray, commands: np.ndarray, dt_s: float, cycles: int, footprint: np.ndarray,
     radius_m: float, max_substep_m: float, collide: bool,
     mount: np.ndarray, beam_cos: np.ndarray, beam_sin: np.ndarray,
     region_of_beam: np.ndarray, max_range_m: float, low_m: float, high_m: float, robots: np.ndarray,
     stalled: np.ndarray, classes: np.ndarray,
 ) -> None:  # fmt: skip
-    """One learning step for the robots at indices ``robots`` in one call: move ``cycles`` cycles, then
-    the fast state path. Other robots stay where they are and keep their rows of the outputs."""
+    """One learning step for the robots at ``robots``: move ``cycles`` cycles in the body layer
+    ``free_body``, then the fast state path in the laser layer ``free`` (one frame); others stay put."""
     region_min = np.empty(classes.shape[1])
     for j in range(robots.shape[0]):
         n = robots[j]
         stalled[n] = _move_one(
-            free, res, origin_x, origin_y,
+            free_body, res, origin_x, origin_y,
             poses[n], commands[n, 0], commands[n, 1], dt_s, cycles, footprint, radius_m, max_substep_m,
             collide,
         )  # fmt: skip

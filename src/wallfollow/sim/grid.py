@@ -1,4 +1,4 @@
-"""OccupancyGrid: the map as boolean cells, built from Stage floorplan bitmaps the way Stage places them."""
+"""OccupancyGrid: the map as boolean cells on a regular grid, with the distance fields the kernels use."""
 
 from __future__ import annotations
 
@@ -10,18 +10,24 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
-from PIL import Image, UnidentifiedImageError
 from scipy import ndimage
 
 from wallfollow.errors import WallfollowError
+from wallfollow.sim.raster import (
+    OBSTACLE_MAX_LEVEL,
+    bitmap_cells,
+    boundary_cells,
+    crop_to_obstacles,
+    lattice,
+    load_obstacle_pixels,
+)
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
 
 STAGE_RESOLUTION_M = 0.02  # Stage's default cell size [m]
-OBSTACLE_MAX_LEVEL = 127  # a pixel whose first channel is <= this is an obstacle (Stage's rule)
-_EDGE_TOLERANCE = 1e-9  # [pixels] so that a cell exactly on a pixel edge does not take in its neighbour
+__all__ = ["OBSTACLE_MAX_LEVEL", "STAGE_RESOLUTION_M", "OccupancyGrid"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -136,28 +142,34 @@ class OccupancyGrid:
     ) -> OccupancyGrid:
         """Rasterise a floorplan bitmap as Stage places it.
 
-        The bounding box of obstacle pixels is scaled to ``size_m`` (x and y independently) and centred on
-        ``pose`` (x [m], y [m], yaw [deg]; yaw must be a multiple of 90). A cell is an obstacle if any
-        obstacle pixel overlaps it, so thin walls survive downsampling. ``boundary`` adds walls on the
-        outermost cells, as Stage's ``boundary 1`` does.
+        The bounding box of obstacle pixels is scaled to ``size_m`` (x and y independently), centred on
+        ``pose`` (x [m], y [m]) and turned by its yaw [deg], on Stage's cell lattice (anchored at the world
+        origin). A cell is an obstacle if any obstacle pixel overlaps it, so thin walls survive
+        downsampling. ``boundary`` adds walls on the outermost cells, as Stage's ``boundary 1`` does.
         """
-        obstacle = _load_obstacle_pixels(bitmap, where)
-        rows = np.flatnonzero(obstacle.any(axis=1))
-        cols = np.flatnonzero(obstacle.any(axis=0))
-        if rows.size:
-            obstacle = obstacle[rows[0] : rows[-1] + 1, cols[0] : cols[-1] + 1]
+        obstacle = crop_to_obstacles(load_obstacle_pixels(bitmap, where))
         size_x_m, size_y_m = float(size_m[0]), float(size_m[1])
         if not (size_x_m > 0 and size_y_m > 0 and math.isfinite(size_x_m) and math.isfinite(size_y_m)):
             raise WallfollowError(f"floorplan size must be positive, got {size_m}", where or str(bitmap))
-        quarter_turns = _quarter_turns(pose[2], where or str(bitmap))
-        cells = _rasterise(obstacle, size_x_m, size_y_m, resolution_m)
+        if not all(math.isfinite(v) for v in pose):
+            raise WallfollowError(f"floorplan pose must be finite, got {pose}", where or str(bitmap))
+        centre, size = (float(pose[0]), float(pose[1])), (size_x_m, size_y_m)
+        yaw_deg = float(pose[2])
+        cells = bitmap_cells(obstacle, size, centre, yaw_deg, resolution_m)
         if boundary:
-            cells[0, :] = cells[-1, :] = True
-            cells[:, 0] = cells[:, -1] = True
-        cells = np.rot90(cells, -quarter_turns)  # rows run up (y), so rot90 turns clockwise
-        ny, nx = cells.shape
-        origin = (pose[0] - nx * resolution_m / 2.0, pose[1] - ny * resolution_m / 2.0)
-        return cls(np.ascontiguousarray(cells), resolution_m, origin)
+            cells.patches += boundary_cells(obstacle.shape, size, centre, yaw_deg, resolution_m).patches
+        frame = cells.bounds()
+        if frame is None:  # no obstacle pixel at all: the map's box, free
+            i0, _ = lattice(centre[0] - size_x_m / 2.0, resolution_m)
+            j0, _ = lattice(centre[1] - size_y_m / 2.0, resolution_m)
+            frame = (
+                i0,
+                j0,
+                i0 + max(1, round(size_x_m / resolution_m)),
+                j0 + max(1, round(size_y_m / resolution_m)),
+            )
+        origin = (frame[0] * resolution_m, frame[1] * resolution_m)
+        return cls(cells.paint(frame), resolution_m, origin)
 
     @classmethod
     def union(cls, grids: Sequence[OccupancyGrid]) -> OccupancyGrid:
@@ -180,53 +192,3 @@ class OccupancyGrid:
             oy = min(max(round((g.origin_m[1] - ymin) / res), 0), ny - gy)
             cells[oy : oy + gy, ox : ox + gx] |= g.occupied
         return cls(cells, res, (xmin, ymin))
-
-
-def _load_obstacle_pixels(bitmap: Path, where: str | None) -> BoolArray:
-    """Obstacle mask of a bitmap, image orientation (row 0 at the top)."""
-    try:
-        with Image.open(bitmap) as img:
-            img.load()
-            if img.mode in ("I", "I;16", "I;16B", "I;16L", "F"):
-                arr = np.asarray(img, dtype=np.float64)
-                level = arr / (65535.0 if img.mode.startswith("I;16") else max(float(arr.max()), 1.0)) * 255.0
-            else:
-                level = np.asarray(img.convert("RGB"))[..., 0].astype(np.float64)
-    except FileNotFoundError:
-        raise WallfollowError(f"bitmap not found: {bitmap}", where or str(bitmap)) from None
-    except (UnidentifiedImageError, OSError, ValueError, SyntaxError) as exc:
-        raise WallfollowError(f"cannot read bitmap {bitmap}: {exc}", where or str(bitmap)) from None
-    if level.ndim != 2 or 0 in level.shape:
-        raise WallfollowError(f"bitmap {bitmap} has no pixels", where or str(bitmap))
-    return np.asarray(level <= OBSTACLE_MAX_LEVEL)
-
-
-def _quarter_turns(yaw_deg: float, where: str) -> int:
-    turns = yaw_deg / 90.0
-    if not math.isfinite(turns) or abs(turns - round(turns)) > 1e-9:
-        raise WallfollowError(f"floorplan yaw {yaw_deg} deg is not supported: use a multiple of 90", where)
-    return int(round(turns)) % 4
-
-
-def _rasterise(obstacle: BoolArray, size_x_m: float, size_y_m: float, resolution_m: float) -> BoolArray:
-    """Cells (row 0 = lowest y) that any obstacle pixel overlaps, for the image stretched to the size."""
-    height_px, width_px = obstacle.shape
-    nx = max(1, int(math.ceil(size_x_m / resolution_m - 1e-6)))
-    ny = max(1, int(math.ceil(size_y_m / resolution_m - 1e-6)))
-    px_per_m_x = width_px / size_x_m
-    px_per_m_y = height_px / size_y_m
-    # Summed-area table: obstacle pixels in any rectangle in O(1).
-    table = np.zeros((height_px + 1, width_px + 1), dtype=np.int64)
-    table[1:, 1:] = np.cumsum(np.cumsum(obstacle, axis=0), axis=1)
-    edges_x = np.arange(nx + 1) * resolution_m * px_per_m_x
-    col_lo = np.clip(np.floor(edges_x[:-1] + _EDGE_TOLERANCE), 0, width_px).astype(np.int64)
-    col_hi = np.clip(np.ceil(edges_x[1:] - _EDGE_TOLERANCE), 0, width_px).astype(np.int64)
-    edges_y = np.arange(ny + 1) * resolution_m * px_per_m_y  # from the bottom of the image
-    row_lo = np.clip(np.floor(height_px - edges_y[1:] + _EDGE_TOLERANCE), 0, height_px).astype(np.int64)
-    row_hi = np.clip(np.ceil(height_px - edges_y[:-1] - _EDGE_TOLERANCE), 0, height_px).astype(np.int64)
-    col_hi = np.maximum(col_hi, np.minimum(col_lo + 1, width_px))
-    row_hi = np.maximum(row_hi, np.minimum(row_lo + 1, height_px))
-    r0, r1 = row_lo[:, None], row_hi[:, None]
-    c0, c1 = col_lo[None, :], col_hi[None, :]
-    counts = table[r1, c1] - table[r0, c1] - table[r1, c0] + table[r0, c0]
-    return np.asarray(counts > 0)

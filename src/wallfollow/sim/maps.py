@@ -1,19 +1,29 @@
-"""Resolve a built-in world name or a Stage world file into a map: parsed spec plus occupancy grid."""
+"""Resolve a world (a built-in name, a Stage world file or a ROS map_server YAML) into a map: what the
+laser sees, what the robot's body hits, and what the file said."""
 
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
 
 from wallfollow.errors import WallfollowError
 from wallfollow.sim.grid import OccupancyGrid
 from wallfollow.sim.laser import LaserSpec
+from wallfollow.sim.layers import stage_layers
+from wallfollow.sim.mapserver import is_map_server_yaml, load_map_server
 from wallfollow.sim.robot import RobotModel, pioneer2dx, pioneer3dx
+from wallfollow.sim.starts import StartSampler
 from wallfollow.sim.worldfile import LaserModelSpec, RobotSpec, WorldSpec, load_worldfile
 
 BUILTIN_WORLDS = ("small_room", "office", "hospital")
+
+BoolArray = NDArray[np.bool_]
 
 
 def builtin_world_path(name: str) -> Path:
@@ -24,14 +34,14 @@ def builtin_world_path(name: str) -> Path:
 
 
 def resolve_world(name_or_path: str | Path) -> Path:
-    """A built-in name, or a path to a Stage ``.world`` file that exists."""
+    """A built-in name, or a path to a Stage ``.world`` file or a map_server ``.yaml`` that exists."""
     if isinstance(name_or_path, str) and name_or_path in BUILTIN_WORLDS:
         return builtin_world_path(name_or_path)
     path = Path(name_or_path)
     if not path.is_file():
         raise WallfollowError(
             f"no such world: {str(name_or_path)!r} is neither a built-in world "
-            f"({', '.join(BUILTIN_WORLDS)}) nor a world file",
+            f"({', '.join(BUILTIN_WORLDS)}) nor a world file (.world, or a map_server .yaml)",
             str(name_or_path),
         )
     return path.resolve()
@@ -39,15 +49,18 @@ def resolve_world(name_or_path: str | Path) -> Path:
 
 @dataclass(frozen=True, eq=False)
 class LoadedMap:
-    """A world file's parsed contents and the grid its floorplans make.
+    """A world's contents and the two layers they make.
 
     Attributes:
         name: the built-in name or the file's stem.
-        spec: what the parser found.
-        grid: obstacles of all floorplans.
-        collisions: False where a floorplan sets ``obstacle_return 0`` and the user opted in to Stage 4's
-            behaviour of letting robots pass through it.
-        warnings: what was skipped or reinterpreted.
+        spec: what the file said (robots, lasers, models; a map_server map has none of them).
+        grid: what the laser sees.
+        collisions: False when nothing stops the robot (Stage 4's ``obstacle_return 0`` floorplans, opted in).
+        warnings: what cannot be simulated.
+        body_grid: what the robot's body hits, on the frame of ``grid`` (``grid`` itself when they agree).
+        notes: what wallfollow simulates its own way.
+        models: per model kind, how many went into the laser and body layers and why others did not.
+        outside: cells of Stage ``boundary`` walls: the box of a map, not the walls of a building.
     """
 
     name: str
@@ -55,34 +68,73 @@ class LoadedMap:
     grid: OccupancyGrid
     collisions: bool
     warnings: tuple[str, ...]
+    body_grid: OccupancyGrid | None = None
+    notes: tuple[str, ...] = ()
+    models: dict[str, dict[str, Any]] = field(default_factory=dict)
+    outside: BoolArray | None = None
+
+    @property
+    def body(self) -> OccupancyGrid:
+        """What the robot's body hits."""
+        return self.grid if self.body_grid is None else self.body_grid
+
+    def start_sampler(
+        self, distance_m: float = 0.75, tolerance_m: float = 0.05, where: str | None = None
+    ) -> StartSampler:
+        """Start poses next to a wall the laser sees, in enclosed free space the body fits."""
+        return StartSampler(
+            self.grid,
+            distance_m,
+            tolerance_m,
+            where=where or str(self.spec.path),
+            body_grid=self.body_grid,
+            outside=self.outside,
+            homes_m=tuple((r.pose[0], r.pose[1]) for r in self.spec.robots),
+        )
+
+
+def _load_stage(path: Path, stage4_obstacle_return: bool, name: str) -> LoadedMap:
+    spec = load_worldfile(path)
+    layers = stage_layers(spec, solid_floorplans=not stage4_obstacle_return)
+    if (layers.laser.occupied | layers.body.occupied).all():
+        raise WallfollowError("the map has no free space", str(path))
+    body = None if layers.body is layers.laser else layers.body
+    collisions = bool(layers.body.occupied.any())
+    return LoadedMap(
+        name, spec, layers.laser, collisions, spec.warnings, body, spec.notes, layers.report, layers.outside
+    )
+
+
+def _load_map_server(path: Path, name: str) -> LoadedMap:
+    mapped = load_map_server(path)
+    if mapped.grid.occupied.all():
+        raise WallfollowError("the map has no free space", str(path))
+    spec = WorldSpec(
+        path=path,
+        resolution_m=mapped.grid.resolution_m,
+        floorplans=(),
+        robots=(),
+        warnings=(),
+        notes=mapped.notes,
+    )
+    return LoadedMap(name, spec, mapped.grid, bool(mapped.grid.occupied.any()), (), None, mapped.notes)
 
 
 @functools.lru_cache(maxsize=16)
 def _load(path: Path, stage4_obstacle_return: bool, name: str) -> LoadedMap:
-    spec = load_worldfile(path)
-    if not spec.floorplans:
-        raise WallfollowError(
-            "the world has no floorplan (a model with a bitmap) to build a map from", str(path)
-        )
-    grids = [
-        OccupancyGrid.from_bitmap(fp.bitmap, fp.size_m, fp.pose, fp.boundary, spec.resolution_m, fp.where)
-        for fp in spec.floorplans
-    ]
-    grid = OccupancyGrid.union(grids)
-    if grid.occupied.all():
-        raise WallfollowError("the map has no free space", str(path))
-    passable = any(not fp.obstacle_return for fp in spec.floorplans)
-    collisions = not (stage4_obstacle_return and passable)
-    return LoadedMap(name, spec, grid, collisions, spec.warnings)
+    if is_map_server_yaml(path):
+        return _load_map_server(path, name)
+    return _load_stage(path, stage4_obstacle_return, name)
 
 
 def load_map(name_or_path: str | Path, stage4_obstacle_return: bool = False) -> LoadedMap:
     """Load (and cache) a map.
 
     Args:
-        name_or_path: a built-in world name or a Stage world file.
+        name_or_path: a built-in world name, a Stage world file or a map_server YAML.
         stage4_obstacle_return: honour ``obstacle_return 0`` on floorplans as Stage 4 does (robots drive
-            through walls). By default floorplans are solid, as in the Stage the paper used.
+            through walls). By default floorplans are solid, as in the Stage the paper used; other models
+            with ``obstacle_return 0`` let robots through either way, as in every Stage.
     """
     path = resolve_world(name_or_path)
     name = str(name_or_path) if str(name_or_path) in BUILTIN_WORLDS else path.stem

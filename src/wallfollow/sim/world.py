@@ -35,13 +35,15 @@ class World:
     """N robots in one map, stepped in lockstep as Stage does: move (stall on collision), then sense.
 
     Args:
-        grid: the map.
+        grid: what the laser sees.
         n_robots: how many robots (independent: robots do not collide with each other).
         robot: body and velocity limits.
         laser: the laser every robot carries.
         collisions: False reproduces stock Stage 4 floorplans (``obstacle_return 0``): robots pass
             through walls, which lasers still see.
         cycle_s: control cycle [s].
+        body_grid: what the robot's body collides with, on the frame of ``grid`` (None: ``grid``); a
+            table's top may be above the laser, its legs in the way of the body.
     """
 
     def __init__(
@@ -52,12 +54,18 @@ class World:
         laser: LaserSpec | None = None,
         collisions: bool = True,
         cycle_s: float = CYCLE_S,
+        body_grid: OccupancyGrid | None = None,
     ) -> None:
         if n_robots < 1:
             raise WallfollowError(f"a world needs at least one robot, got {n_robots}")
         if not cycle_s > 0:
             raise WallfollowError(f"cycle_s must be positive, got {cycle_s}")
+        body = grid if body_grid is None else body_grid
+        same_frame = body.shape == grid.shape and body.origin_m == grid.origin_m
+        if not (same_frame and body.resolution_m == grid.resolution_m):
+            raise WallfollowError("the body layer must have the laser layer's shape, resolution and origin")
         self.grid = grid
+        self.body_grid = body
         self.robot = robot or RobotModel()
         self.laser = laser or LaserSpec()
         self.collisions = collisions
@@ -79,8 +87,10 @@ class World:
         self._max_range_m = float(self.laser.max_range_m)
         self._noisy = self.laser.noise_std_m > 0
         self._all = np.arange(n_robots, dtype=np.int64)
-        # Kernel arguments in the groups every kernel takes them: map, body, laser beams.
+        # Kernel arguments in the groups every kernel takes them: map, body, laser beams. The laser traces
+        # ``_map``; the body moves and collides in ``_body_map`` (the same arrays when the layers agree).
         self._map = (self._free, self._res, self._ox, self._oy)
+        self._body_map = (body.free_radius, self._res, self._ox, self._oy)
         self._body = (self._footprint, self._radius_m, self.max_substep_m, self.collisions)
         self._beams = (self._mount, self._beam_cos, self._beam_sin)
 
@@ -136,7 +146,9 @@ class World:
     def step(self, commands: FloatArray | Commands, cycles: int = 1) -> BoolArray:
         """Hold each robot's command (v [m/s], omega [rad/s]) for ``cycles`` cycles; returns stall flags."""
         cmd = self._commands(commands)
-        _kernels.move(*self._map, self._poses, cmd, self.cycle_s, int(cycles), *self._body, self._stalled)
+        _kernels.move(
+            *self._body_map, self._poses, cmd, self.cycle_s, int(cycles), *self._body, self._stalled
+        )
         return self._stalled.copy()
 
     def scan(
@@ -231,9 +243,9 @@ class World:
             self._use_regions(regions)
         classes = self._classes
         _kernels.step_and_classify(
-            *self._map, self._poses, cmd, self.cycle_s, int(cycles), *self._body, *self._beams,
-            self._region_of_beam, self._max_range_m, regions.low_m, regions.high_m, self._robots(robots),
-            self._stalled, classes,
+            self._body_map[0], *self._map, self._poses, cmd, self.cycle_s, int(cycles), *self._body,
+            *self._beams, self._region_of_beam, self._max_range_m, regions.low_m, regions.high_m,
+            self._robots(robots), self._stalled, classes,
         )  # fmt: skip
         if copy:
             return self._stalled.copy(), classes.copy()
@@ -242,18 +254,19 @@ class World:
     def kernel_args(self, regions: RangeRegions) -> tuple[Any, ...]:
         """The arguments of :func:`step_and_classify` in its groups, for a compiled loop of a higher layer
         that steps and senses these robots itself: (map, body, beams, sensing, poses, stalled, classes,
-        cycle_s). The arrays are the world's own; the loop changes poses, stall flags and classes in place.
+        cycle_s), the map group being (laser layer, body layer, res, origin x, origin y). The arrays are the
+        world's own; the loop changes poses, stall flags and classes in place.
         """
         self._use_regions(regions)
         sensing = (self._region_of_beam, self._max_range_m, float(regions.low_m), float(regions.high_m))
+        layers = (self._free, self._body_map[0], self._res, self._ox, self._oy)
         return (
-            self._map, self._body, self._beams, sensing, self._poses, self._stalled, self._classes,
-            self.cycle_s,
+            layers, self._body, self._beams, sensing, self._poses, self._stalled, self._classes, self.cycle_s,
         )  # fmt: skip
 
     def collides(self, poses: FloatArray) -> BoolArray:
-        """Whether the footprint at each pose (k, 3) touches an obstacle."""
+        """Whether the footprint at each pose (k, 3) touches an obstacle of the body layer."""
         arr = np.ascontiguousarray(np.asarray(poses, dtype=np.float64).reshape(-1, 3))
         out = np.empty(arr.shape[0], dtype=np.bool_)
-        _kernels.collides(*self._map, arr, self._footprint, self._radius_m, out)
+        _kernels.collides(*self._body_map, arr, self._footprint, self._radius_m, out)
         return out

@@ -415,6 +415,7 @@ class Entity:
     properties: Mapping[str, Property]
     children: tuple[Entity, ...]
     where: str
+    blocks: tuple[Mapping[str, Property], ...] = ()  # the model's `block( ... )` bodies, inherited first
 
     def has_type(self, *names: str) -> bool:
         """Whether any type in the chain is one of `names`."""
@@ -444,11 +445,24 @@ class _Instantiator:
             chain = node.typedef.chain
             properties = {**node.typedef.properties, **node.properties}
             child_nodes = node.typedef.children + node.children
-        children = tuple(self.make(c, depth + 1) for c in child_nodes if c.type_name != "block")
-        return Entity(node.type_name, chain, properties, children, node.where)
+        children = tuple(self.make(c, depth + 1) for c in child_nodes if not _is_block(c))
+        blocks = tuple(_block_properties(c) for c in child_nodes if _is_block(c))
+        return Entity(node.type_name, chain, properties, children, node.where, blocks)
+
+
+def _is_block(node: ModelNode) -> bool:
+    """A `block` (or a type defined from one): geometry of its parent model, not a model itself."""
+    return node.type_name == "block" or (node.typedef is not None and node.typedef.chain[-1] == "block")
+
+
+def _block_properties(node: ModelNode) -> Mapping[str, Property]:
+    if node.typedef is None:
+        return node.properties
+    return {**node.typedef.properties, **node.properties}
 
 
 def instantiate(world: ParsedWorld) -> tuple[Entity, ...]:
-    """Apply `define` inheritance to every top-level model (blocks, being geometry only, are dropped)."""
+    """Apply `define` inheritance to every top-level model; blocks become their parent's geometry (a
+    block outside any model has no parent to belong to and is dropped, as Stage refuses it)."""
     maker = _Instantiator()
-    return tuple(maker.make(m, 1) for m in world.models if m.type_name != "block")
+    return tuple(maker.make(m, 1) for m in world.models if not _is_block(m))

@@ -85,14 +85,22 @@ def make_world(cfg: Config, loaded: LoadedMap, n_robots: int = 1) -> World:
     robot = RobotModel(
         max_speed_mps=cfg.robot.max_speed_mps, max_turn_rate_degps=cfg.robot.max_turn_rate_degps
     )
-    return World(loaded.grid, n_robots, robot, laser, loaded.collisions, cfg.episode.cycle_s)
+    return World(
+        loaded.grid,
+        n_robots,
+        robot,
+        laser,
+        loaded.collisions,
+        cfg.episode.cycle_s,
+        body_grid=loaded.body_grid,
+    )
 
 
 @functools.lru_cache(maxsize=32)
 def _start_sampler(loaded: LoadedMap, distance_m: float, tolerance_m: float, world: str) -> StartSampler:
     """The start sampler of a map, its candidates found once (they take a tenth of a second on a large map;
     the sampler is immutable, so tasks share it). Fails, naming the world, if it has no start pose."""
-    sampler = StartSampler(loaded.grid, distance_m, tolerance_m, where=world)
+    sampler = loaded.start_sampler(distance_m, tolerance_m, where=world)
     _ = sampler.candidates
     return sampler
 
