@@ -80,3 +80,35 @@ def unicycle(pose: FloatArray, v_mps: float, w_radps: float, t_s: float) -> Floa
     th2 = th + w_radps * t_s
     r = v_mps / w_radps
     return np.array([x + r * (math.sin(th2) - math.sin(th)), y - r * (math.cos(th2) - math.cos(th)), th2])
+
+
+def overlap_area(polygon: FloatArray, x0: float, y0: float, x1: float, y1: float) -> float:
+    """Area of a simple polygon (K, 2) inside the box [x0, x1] x [y0, y1] (Sutherland-Hodgman clipping)."""
+    pts = [(float(x), float(y)) for x, y in polygon]
+    for axis, bound, keep_above in ((0, x0, True), (0, x1, False), (1, y0, True), (1, y1, False)):
+        out: list[tuple[float, float]] = []
+        for i, q in enumerate(pts):
+            p = pts[i - 1]
+            p_in = p[axis] >= bound if keep_above else p[axis] <= bound
+            q_in = q[axis] >= bound if keep_above else q[axis] <= bound
+            if p_in != q_in:
+                t = (bound - p[axis]) / (q[axis] - p[axis])
+                out.append((p[0] + t * (q[0] - p[0]), p[1] + t * (q[1] - p[1])))
+            if q_in:
+                out.append(q)
+        pts = out
+        if not pts:
+            return 0.0
+    xs, ys = [p[0] for p in pts], [p[1] for p in pts]
+    return abs(sum(xs[i - 1] * ys[i] - xs[i] * ys[i - 1] for i in range(len(pts)))) / 2.0
+
+
+def cells_overlapped(polygon: FloatArray) -> dict[tuple[int, int], float]:
+    """Every unit cell (ix, iy) near a polygon [cells] and the area of the polygon inside it."""
+    lo = np.floor(polygon.min(axis=0)).astype(int) - 1
+    hi = np.ceil(polygon.max(axis=0)).astype(int) + 1
+    return {
+        (i, j): overlap_area(polygon, i, j, i + 1, j + 1)
+        for i in range(lo[0], hi[0] + 1)
+        for j in range(lo[1], hi[1] + 1)
+    }

@@ -30,14 +30,15 @@ class StartSampler:
     Candidates where the gradient is weak (ridges equidistant from two walls) are left out, as are cells
     closer than ``min_clearance_m`` to any obstacle (so the body fits).
 
-    Only *enclosed* free space counts: free cells not connected (4-connected) to the map's outside, which is
-    the ring of cells around the grid and any Stage ``boundary`` wall, so a building drawn inside a larger
-    bitmap starts robots inside the building, not along its outer wall or by the legend. A part that holds
-    one of ``homes_m`` (where the world file puts its robots: Stage's cave is an open arena closed only by
-    its boundary) counts as enclosed too. Of those parts, only the ones where the wall-following line (the
-    cells ``distance_m`` from a wall) closes into a loop around something are kept: a part too small for a
-    lap has no start pose. A loop that encloses less than a disc of radius ``min_clearance_m`` (the line
-    of a room barely wider than twice the start distance, or inside a hollow obstacle) is no lap.
+    Only *enclosed* free space counts: cells free of the walls the laser sees and not connected
+    (4-connected) to the map's outside, which is the ring of cells around the grid and any Stage
+    ``boundary`` wall, so a building drawn inside a larger bitmap starts robots inside the building, not
+    along its outer wall or by the legend. A part that holds one of ``homes_m`` (where the world file puts
+    its robots: Stage's cave is an open arena closed only by its boundary) counts as enclosed too. Of those
+    parts, only the ones where the wall-following line (the cells ``distance_m`` from a wall) closes into a
+    loop around something are kept: a part too small for a lap has no start pose. A loop that encloses
+    less than a disc of radius ``min_clearance_m`` (the line of a room barely wider than twice the start
+    distance, or inside a hollow obstacle) is no lap.
 
     Args:
         grid: what the laser sees; the wall to follow is in it.
@@ -70,8 +71,8 @@ class StartSampler:
 
     @cached_property
     def enclosed(self) -> BoolArray:
-        """Free cells that the map's outside cannot reach."""
-        free = ~self.obstacles
+        """Cells free of the walls the laser sees that the map's outside cannot reach."""
+        free = ~self.grid.occupied
         passable = free.copy()
         if self.outside is not None:
             passable |= self.outside
@@ -94,7 +95,9 @@ class StartSampler:
         ``min_clearance_m`` or more."""
         enclosed = self.enclosed
         labels, n = ndimage.label(enclosed, _FOUR_CONNECTED)
-        line = self.line_cells & enclosed
+        d = self.grid.clearance_m
+        # The line the laser's walls draw: what blocks only the body (a step) stalls a lap, not the line.
+        line = enclosed & (np.abs(d - self.distance_m) <= self.tolerance_m) & (d >= self.min_clearance_m)
         keep = np.zeros(n + 1, dtype=np.bool_)
         for part, box in enumerate(ndimage.find_objects(labels), start=1):
             if box is None:
