@@ -18,6 +18,7 @@ from PIL import Image
 
 from tests.conftest import STAGE_WORLDS
 from wallfollow.app.cli import main
+from wallfollow.errors import WallfollowError
 from wallfollow.sim.grid import OccupancyGrid
 from wallfollow.sim.laser import LaserSpec, RangeRegions
 from wallfollow.sim.maps import LoadedMap, load_map
@@ -236,3 +237,45 @@ def test_stage_worlds_report_every_model_and_warn_only_of_what_cannot_be_simulat
     assert len(info["warnings"]) == len(unsimulated), info["warnings"]
     for part in unsimulated:  # the robots' own fiducial finders, gripper, blobfinder and camera
         assert sum(f"'{part}'" in w and "does not simulate" in w for w in info["warnings"]) == 1
+
+
+NUMBER = st.sampled_from(["0", "1", "-1", "0.5", "-0.3", "2.5", "90", "1e3", "1e9", "0.001", "-45"])
+
+
+@st.composite
+def _model_text(draw: st.DrawFn, depth: int = 0) -> str:
+    """A model with random geometry: sizes, poses, turns, blocks (even degenerate), flags, children."""
+    parts = [draw(st.sampled_from(["model", "position", "ranger", "fiducial", "floorplan", "zorg"])) + "("]
+    if draw(st.booleans()):
+        parts.append(f"size [ {' '.join(draw(st.lists(NUMBER, min_size=2, max_size=4)))} ]")
+    if draw(st.booleans()):
+        parts.append(f"pose [ {' '.join(draw(st.lists(NUMBER, min_size=3, max_size=4)))} ]")
+    for _ in range(draw(st.integers(0, 2))):
+        points = draw(st.lists(st.tuples(NUMBER, NUMBER), min_size=1, max_size=5))
+        body = " ".join(f"point[{i}] [ {x} {y} ]" for i, (x, y) in enumerate(points))
+        z = f"z [ {draw(NUMBER)} {draw(NUMBER)} ]" if draw(st.booleans()) else ""
+        parts.append(f"block( points {len(points)} {body} {z} )")
+    for flag_name in ("obstacle_return", "ranger_return", "laser_return", "boundary", "stack_children"):
+        if draw(st.integers(0, 3)) == 0:
+            parts.append(f"{flag_name} {draw(NUMBER)}")
+    if draw(st.integers(0, 4)) == 0:
+        parts.append('bitmap "sign.png"')
+    if depth < 2:
+        parts.extend(draw(st.lists(_model_text(depth + 1), max_size=2)))
+    return " ".join(parts) + " )"
+
+
+@settings(max_examples=150, deadline=None, database=None, suppress_health_check=[HealthCheck.too_slow])
+@given(models=st.lists(_model_text(), min_size=1, max_size=4))
+def test_random_models_rasterise_or_raise_the_project_error(models: list[str]) -> None:
+    with tempfile.TemporaryDirectory() as name:
+        path = _room(Path(name), "resolution 0.05\n" + "\n".join(models), "random.world")
+        try:
+            loaded = load_map(path)
+        except WallfollowError as err:
+            assert err.where, str(err)
+            return
+    assert loaded.grid.shape == loaded.body.shape
+    assert loaded.grid.occupied.any()  # the room's walls at least
+    for entry in loaded.models.values():
+        assert entry["models"] >= max(entry["laser"], entry["collision"])

@@ -126,7 +126,7 @@ class StageConfig:
     """
 
     name: str = "small_room"
-    world: str = "small_room"  # a built-in world name or a path to a Stage world file
+    world: str = "small_room"  # a built-in world name, a Stage world file or a map_server YAML
     episodes: int = 600
     epsilon: float = 0.1  # at the stage's start; 0 = greedy
     max_episode_s: float = 60.0  # simulated time cap of one episode (truncation)

@@ -48,10 +48,13 @@ def _add_world(subparsers: Subparsers) -> None:
     p = _command(
         subparsers,
         "world",
-        help="inspect a world: extent, grid, robots, lasers, start poses, warnings",
-        description="Load a built-in world or a Stage .world file and describe the map wallfollow builds.",
+        help="inspect a world: extent, grid, robots, lasers, models, start poses, warnings",
+        description="Load a built-in world, a Stage .world file or a ROS map_server .yaml and describe the "
+        "map wallfollow builds: what the laser sees, what the robot's body hits, per model kind.",
     )
-    p.add_argument("world", metavar="NAME_OR_PATH", help="built-in world name or path to a .world file")
+    p.add_argument(
+        "world", metavar="NAME_OR_PATH", help="built-in world name, .world file or map_server .yaml"
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     p.add_argument("--png", metavar="OUT", type=Path, help="draw the map and robots to this PNG file")
     p.add_argument(
@@ -169,7 +172,12 @@ def _add_evaluate(subparsers: Subparsers) -> None:
         description="Greedy rollouts of a run's final Q (or a Q .npz) in a world, from seeded start poses.",
     )
     p.add_argument("source", metavar="RUN_OR_NPZ", type=Path, help="a run directory or a Q snapshot .npz")
-    p.add_argument("--world", required=True, metavar="NAME_OR_PATH", help="built-in world or .world file")
+    p.add_argument(
+        "--world",
+        required=True,
+        metavar="NAME_OR_PATH",
+        help="built-in world, .world file or map_server .yaml",
+    )
     p.add_argument("--episodes", type=_positive_int, default=10, help="start poses (default 10)")
     p.add_argument("--max-s", type=_positive_float, default=120.0, help="simulated seconds cap (default 120)")
     p.add_argument("--seed", type=int, default=0, help="evaluation seed (default 0), independent of training")

@@ -152,7 +152,10 @@ def stage_layers(spec: WorldSpec, solid_floorplans: bool = True) -> Layers:
     """
     builder = _Builder(spec.resolution_m, spec.laser_height_m, spec.body_z_m, solid_floorplans)
     for model in spec.models:
-        builder.add(model)
+        try:
+            builder.add(model)
+        except WallfollowError as exc:
+            raise WallfollowError(exc.message, exc.where or model.where) from None
     frame = union_bounds(builder.laser.bounds(), builder.body.bounds())
     if frame is None:
         raise WallfollowError(
@@ -161,7 +164,10 @@ def stage_layers(spec: WorldSpec, solid_floorplans: bool = True) -> Layers:
             str(spec.path),
         )
     origin = (frame[0] * spec.resolution_m, frame[1] * spec.resolution_m)
-    laser_cells = builder.laser.paint(frame)
+    try:
+        laser_cells = builder.laser.paint(frame)
+    except WallfollowError as exc:
+        raise WallfollowError(exc.message, str(spec.path)) from None
     body_cells = builder.body.paint(frame)
     laser = OccupancyGrid(laser_cells, spec.resolution_m, origin)
     same = np.array_equal(laser_cells, body_cells)

@@ -72,6 +72,7 @@ class LoadedMap:
     notes: tuple[str, ...] = ()
     models: dict[str, dict[str, Any]] = field(default_factory=dict)
     outside: BoolArray | None = None
+    _samplers: dict[tuple[float, float, str], StartSampler] = field(default_factory=dict, repr=False)
 
     @property
     def body(self) -> OccupancyGrid:
@@ -81,16 +82,20 @@ class LoadedMap:
     def start_sampler(
         self, distance_m: float = 0.75, tolerance_m: float = 0.05, where: str | None = None
     ) -> StartSampler:
-        """Start poses next to a wall the laser sees, in enclosed free space the body fits."""
-        return StartSampler(
-            self.grid,
-            distance_m,
-            tolerance_m,
-            where=where or str(self.spec.path),
-            body_grid=self.body_grid,
-            outside=self.outside,
-            homes_m=tuple((r.pose[0], r.pose[1]) for r in self.spec.robots),
-        )
+        """Start poses next to a wall the laser sees, in enclosed free space the body fits (one sampler per
+        distance, tolerance and name: its candidates depend on nothing else, and take a second to find)."""
+        key = (float(distance_m), float(tolerance_m), where or str(self.spec.path))
+        if key not in self._samplers:
+            self._samplers[key] = StartSampler(
+                self.grid,
+                key[0],
+                key[1],
+                where=key[2],
+                body_grid=self.body_grid,
+                outside=self.outside,
+                homes_m=tuple((r.pose[0], r.pose[1]) for r in self.spec.robots),
+            )
+        return self._samplers[key]
 
 
 def _load_stage(path: Path, stage4_obstacle_return: bool, name: str) -> LoadedMap:

@@ -28,6 +28,16 @@ OBSTACLE_MAX_LEVEL = 127  # a pixel whose first channel is <= this is an obstacl
 _EDGE_TOLERANCE = 1e-9  # [pixels or cells] so that a cell exactly on an edge does not take in its neighbour
 _LATTICE_SNAP = 1e-9  # [cells] a box edge this close to a cell edge is on it
 _CHUNK = 200_000  # polygons rasterised per vectorised batch
+MAX_CELLS = 64_000_000  # a map or a model larger than this many cells is refused, not allocated
+
+
+def check_cells(nx: float, ny: float, what: str = "the map") -> None:
+    """Refuse a raster of ``nx`` x ``ny`` cells that would not fit in memory, saying what to change."""
+    if not (nx * ny <= MAX_CELLS):
+        raise WallfollowError(
+            f"{what} would be {nx:.3g} x {ny:.3g} cells, more than {MAX_CELLS:,}: use a coarser resolution "
+            "or check the sizes and poses of the world's models"
+        )
 
 
 @dataclass(frozen=True)
@@ -83,6 +93,7 @@ def aligned_bitmap(obstacle: BoolArray, box_m: tuple[float, float, float, float]
     x_left, y_bottom, width_m, height_m = box_m
     i0, off_x = lattice(x_left, res)
     j0, off_y = lattice(y_bottom, res)
+    check_cells(width_m / res, height_m / res, "a bitmap")
     nx = max(1, int(math.ceil((off_x + width_m) / res - 1e-6)))
     ny = max(1, int(math.ceil((off_y + height_m) / res - 1e-6)))
     height_px, width_px = obstacle.shape
@@ -142,6 +153,8 @@ def polygon_cells(points_m: FloatArray, res: float) -> tuple[IntArray, IntArray]
     pts = np.asarray(points_m, dtype=np.float64).reshape(-1, 2) / res
     if not np.isfinite(pts).all():
         raise WallfollowError("a block has a non-finite point")
+    extent = pts.max(axis=0) - pts.min(axis=0) + 2.0
+    check_cells(float(extent[0]), float(extent[1]), "a block")
     repeated = np.all(pts == np.roll(pts, -1, axis=0), axis=1)
     if repeated.all():
         pts = pts[:1]
@@ -310,6 +323,7 @@ class CellSet:
     def paint(self, frame: tuple[int, int, int, int]) -> BoolArray:
         """All patches in one array covering ``frame`` (as :meth:`bounds` gives it)."""
         i0, j0, i1, j1 = frame
+        check_cells(i1 - i0, j1 - j0)
         out = np.zeros((j1 - j0, i1 - i0), dtype=np.bool_)
         for p in self.patches:
             ny, nx = p.cells.shape
@@ -349,6 +363,8 @@ def bitmap_cells(
         box = (centre_m[0] - width_m / 2.0, centre_m[1] - height_m / 2.0, width_m, height_m)
         out.add_patch(aligned_bitmap(np.ascontiguousarray(turned), box, res))
         return out
+    side = math.hypot(size_m[0], size_m[1]) / res
+    check_cells(side, side, "a bitmap")
     ix, iy = convex_cells(pixel_quads(obstacle, size_m, centre_m, yaw_deg) / res)
     out.add_cells(ix, iy)
     return out
