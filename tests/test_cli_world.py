@@ -109,16 +109,23 @@ def test_png_into_missing_directory_is_an_error(tmp_path: Path, capsys: pytest.C
     assert_one_line_error(rc, capsys.readouterr().err, str(out))
 
 
-def test_stage4_obstacle_return_turns_collisions_off(capsys: pytest.CaptureFixture[str]) -> None:
-    from tests.conftest import STAGE_WORLDS
-
-    world = STAGE_WORLDS / "simple.world"
-    if not world.is_file():
-        pytest.skip("../shared/stage/worlds is not present")
+def test_stage4_obstacle_return_turns_collisions_off(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    pixels = np.full((50, 50), 255, dtype=np.uint8)
+    pixels[0, :] = pixels[-1, :] = pixels[:, 0] = pixels[:, -1] = 0
+    world = tmp_path / "stage4.world"
+    world.write_text(
+        f'floorplan( bitmap "{_png(tmp_path, pixels)}" size [ 4 4 0.5 ] obstacle_return 0 )\n',
+        encoding="utf-8",
+    )
     assert main(["world", str(world), "--json", "--stage4-obstacle-return"]) == 0
     info = json.loads(capsys.readouterr().out)
     assert info["collisions"] is False
+    assert info["collision_obstacle_fraction"] == 0.0
     assert any("obstacle_return" in n for n in info["notes"])
+    assert main(["world", str(world), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["collisions"] is True  # solid by default
 
 
 def test_missing_world_in_subprocess(tmp_path: Path) -> None:

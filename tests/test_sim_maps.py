@@ -16,7 +16,7 @@ from tests.conftest import STAGE_WORLDS
 from wallfollow.errors import WallfollowError
 from wallfollow.sim.grid import OccupancyGrid
 from wallfollow.sim.laser import RangeRegions
-from wallfollow.sim.maps import BUILTIN_WORLDS, load_map
+from wallfollow.sim.maps import BUILTIN_WORLDS, LoadedMap, load_map
 from wallfollow.sim.starts import StartSampler
 from wallfollow.sim.world import World
 
@@ -92,11 +92,21 @@ def test_obstacle_return_zero_is_noted_and_stays_solid_by_default(stage_worlds: 
     assert not all(fp.obstacle_return for fp in solid.spec.floorplans)
     assert any("obstacle_return 0" in n for n in solid.notes)
     assert solid.collisions
-    assert solid.body is solid.grid
+    assert (solid.body.occupied >= solid.grid.occupied).all()  # the walls, and r1's body besides
     stage4 = load_map(path, stage4_obstacle_return=True)
-    assert not stage4.collisions
-    assert not stage4.body.occupied.any()  # robots pass through the walls...
+    walls = solid.grid.occupied & ~load_map(path).body.occupied  # none: the walls are solid by default
+    assert not walls.any()
+    assert not (stage4.body.occupied & solid.grid.occupied & ~_near_r1(stage4)).any()  # through walls...
     assert np.array_equal(stage4.grid.occupied, solid.grid.occupied)  # ...which lasers still see
+    assert stage4.collisions  # and r1, the world's second robot, still stops the simulated one
+
+
+def _near_r1(loaded: LoadedMap) -> NDArray[np.bool_]:
+    """Cells within 0.5 m of the simple world's second robot (its body and laser box)."""
+    x, y = loaded.grid.cell_to_world(
+        *np.meshgrid(np.arange(loaded.grid.shape[1]), np.arange(loaded.grid.shape[0]))
+    )
+    return np.asarray(np.hypot(x + 3.946, y + 6.947) < 0.5)
 
 
 # ---------------------------------------------------------------------------------------------------------

@@ -208,14 +208,21 @@ def test_no_tunnelling_among_models(boxes: list[tuple[float, ...]], seed: int) -
 
 
 STAGE_REPORTS = {
-    "simple.world": ({"floorplan": (1, 1, 1)}, ()),
+    "simple.world": ({"floorplan": (1, 1, 1), "pioneer2dx": (1, 0, 1), "sicklaser": (1, 1, 1)}, ()),
     "autolab.world": (
         {"floorplan": (1, 1, 1), "cb": (30, 0, 30), "charger": (15, 0, 15), "model": (135, 0, 75)},
         (),
     ),
     "everything.world": (
-        {"floorplan": (1, 1, 1), "puck": (3, 0, 3), "silly": (2, 2, 2), "create": (4, 0, 4)},
-        ("fiducial", "gripper", "blobfinder", "camera"),
+        {
+            "floorplan": (1, 1, 1),
+            "puck": (3, 0, 3),  # 0.1 m tall: below the laser at 0.33 m
+            "silly": (2, 2, 2),
+            "create": (4, 0, 4),
+            "trickedoutpioneer": (7, 0, 7),  # the other robots: bodies below the laser ...
+            "sicklaser": (7, 7, 7),  # ... their SICKs on top at its height
+        },
+        ("fiducial", "gripper", "blobfinder"),  # the simulated robot's own
     ),
 }
 
@@ -235,7 +242,7 @@ def test_stage_worlds_report_every_model_and_warn_only_of_what_cannot_be_simulat
     for entry in info["models"].values():  # what is in no layer has no body, or says why
         assert entry["models"] - max(entry["laser"], entry["collision"]) <= sum(entry["skipped"].values())
     assert len(info["warnings"]) == len(unsimulated), info["warnings"]
-    for part in unsimulated:  # the robots' own fiducial finders, gripper, blobfinder and camera
+    for part in unsimulated:  # the simulated robot's fiducial finder, gripper and blobfinder
         assert sum(f"'{part}'" in w and "does not simulate" in w for w in info["warnings"]) == 1
 
 

@@ -95,7 +95,8 @@ def test_simple_world() -> None:
     assert world.warnings == ()  # the Pioneer's velocity bounds are wallfollow's; nothing is lost
     assert any("obstacle_return 0" in n and "'cave'" in n for n in world.notes)
     assert all(n.startswith("simple.world: ") for n in world.notes)
-    (model,) = world.models  # the floorplan, as a model
+    # The floorplan, as a model; r1 (a robot beside the one wallfollow simulates) with its parts.
+    model, *robot_parts = world.models
     assert (model.kind, model.floorplan, model.obstacle_return, model.ranger_visible) == (
         "floorplan",
         True,
@@ -103,6 +104,16 @@ def test_simple_world() -> None:
         True,
     )
     assert model.bitmap is not None and model.bitmap.z_m == pytest.approx((0.0, 0.8))
+    assert [m.kind for m in robot_parts] == ["pioneer2dx", "p2dx_sonar", "sicklaser"]
+    body, sonar, laser_box = robot_parts
+    (block,) = body.blocks
+    assert block.z_m == pytest.approx((0.0, 0.22))
+    xs = [x for x, _ in block.points_m]
+    assert (min(xs), max(xs)) == pytest.approx(
+        (-3.946 - 0.22 - 0.04 * 0.7071, -3.946 + 0.22 - 0.04 * 0.7071), abs=0.05
+    )
+    assert sonar.no_body and not sonar.blocks
+    assert laser_box.blocks[0].z_m == pytest.approx((0.22, 0.41))  # the SICK's box on the robot's top
 
 
 def test_everything_world() -> None:
@@ -126,13 +137,13 @@ def test_everything_world() -> None:
 
     warnings = world.warnings
     assert len(warnings) == len(set(warnings))
-    # Only the robots' own sensors and gripper cannot be simulated; the pucks, the silly bitmaps and the
-    # Creates are models with bodies.
-    for type_name, count in [("fiducial", 8), ("gripper", 1), ("blobfinder", 1), ("camera", 1)]:
+    # Only the simulated robot's own sensors and gripper cannot be simulated; the pucks, the silly bitmaps,
+    # the Creates and the seven other robots are models with bodies.
+    for type_name in ("fiducial", "gripper", "blobfinder"):
         matching = [w for w in warnings if f"'{type_name}'" in w]
         assert len(matching) == 1, (type_name, warnings)
-        assert f"({count} instance" in matching[0]
-    assert len(warnings) == 4, warnings
+        assert "(1 instance" in matching[0]
+    assert len(warnings) == 3, warnings
     assert sum("obstacle_return 0" in n and "'hospital'" in n for n in world.notes) == 1
     kinds = [m.kind for m in world.models]
     assert {k: kinds.count(k) for k in set(kinds)} == {
@@ -141,6 +152,12 @@ def test_everything_world() -> None:
         "silly": 2,
         "create": 4,
         "bumper": 4,  # each Create's bumper array: a sensor without a body
+        "trickedoutpioneer": 7,
+        "p2dx_sonar": 7,
+        "ranger": 7,
+        "sicklaser": 7,
+        "fiducial": 7,
+        "camera": 1,  # on redrobot_w_camera, the second robot
     }
 
 
@@ -388,9 +405,15 @@ def test_inheritance_overrides_and_snapshots(tmp_path: Path) -> None:
     assert first.lasers == (LaserModelSpec("sicklaser", (0.0, 0.0, 0.0), 0.0, 8.0, 180.0, 180, 0.32),)
     assert second.name == "inst" and second.pose == (1.0, 1.0, 0.0)
     assert [laser.pose for laser in second.lasers] == [(0.0, 0.0, 0.0), (0.0, 0.1, 180.0)]
-    # `base` is now a bare position model: a robot wallfollow does not simulate, so a static obstacle.
-    assert [(m.kind, m.name, len(m.blocks)) for m in world.models] == [("base", "not a pioneer", 1)]
-    assert world.warnings == ()
+    # The second robot stands where it is, a static obstacle; `base` is now a bare position model, a robot
+    # wallfollow does not simulate: a static obstacle too. The second robot's `sicklaser`s, defined nowhere
+    # (Stage itself refuses them), have no geometry.
+    assert [(m.kind, m.name, len(m.blocks)) for m in world.models] == [
+        ("child", "inst", 1),
+        ("base", "not a pioneer", 1),
+    ]
+    (warning,) = world.warnings
+    assert "'sicklaser' (2 instances; not defined before use and not a Stage built-in)" in warning
 
 
 def test_stock_defines_through_inheritance(tmp_path: Path) -> None:
@@ -427,12 +450,17 @@ def test_skipped_things_warn_once_each(tmp_path: Path) -> None:
     """
     world = load_worldfile(_write(tmp_path, "k.world", text))
     assert world.floorplans == ()  # a floorplan without a bitmap is a model: a box of its size
-    assert [(m.kind, m.name) for m in world.models] == [("floorplan", "empty")]
+    assert [(m.kind, m.name) for m in world.models] == [
+        ("floorplan", "empty"),
+        ("slow", ""),
+        ("fiducial", ""),
+    ]
     assert len(world.robots) == 2
     warnings = world.warnings
     assert len(warnings) == len(set(warnings)) == 4, warnings
     assert all(w.startswith("k.world: ") for w in warnings)
-    expected = ["'zorg' (2 instances; not defined", "'velocity_bounds'", "'omni'", "'fiducial' (2"]
+    # The second `slow` is a static obstacle: its fiducial finder is a sensor without a body, not a warning.
+    expected = ["'zorg' (2 instances; not defined", "'velocity_bounds'", "'omni'", "'fiducial' (1"]
     for fragment in expected:
         assert sum(fragment in w for w in warnings) == 1, (fragment, warnings)
     assert [n.split(": ")[1] for n in world.notes] == ["interval_sim"]  # simulated its own way

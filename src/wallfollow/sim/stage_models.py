@@ -39,7 +39,12 @@ from wallfollow.sim.worldvalues import (
 FLOORPLAN_TYPES = ("floorplan", "map")
 DEFAULT_SIZE_M = (0.4, 0.4, 1.0)  # Stage's Size(): a model that gives no size
 # Types whose Stage constructors set another size, and those that drop the default block (no body).
-_TYPE_SIZE_M = {"ranger": (0.15, 0.15, 0.2), "laser": (0.15, 0.15, 0.2), "fiducial": (0.0, 0.0, 0.0)}
+_TYPE_SIZE_M = {
+    "ranger": (0.15, 0.15, 0.2),
+    "laser": (0.15, 0.15, 0.2),
+    "fiducial": (0.0, 0.0, 0.0),
+    "camera": (0.1, 0.07, 0.05),
+}
 BODYLESS_TYPES = frozenset({"ranger", "laser", "fiducial", "blobfinder", "bumper", "sonar"})
 NOT_MODELS = frozenset({"window", "gui", "sensor", "block"})  # GUI, ranger transducers, geometry
 _UNIT_SQUARE = ((-0.5, -0.5), (0.5, -0.5), (0.5, 0.5), (-0.5, 0.5))  # Stage's default block, z [0, 1]
@@ -137,15 +142,22 @@ class ModelBuilder:
         self.units = units
         self.warnings = warnings
 
-    def tree(self, entity: Entity, placement: Placement, out: list[ModelSpec]) -> None:
-        """``entity`` placed at ``placement`` and all the models nested in it, depth first."""
+    def tree(
+        self,
+        entity: Entity,
+        placement: Placement,
+        out: list[ModelSpec],
+        size_m: tuple[float, float, float] | None = None,
+    ) -> None:
+        """``entity`` placed at ``placement`` and all the models nested in it, depth first; ``size_m``
+        overrides the size of ``entity`` (not of its children)."""
         if entity.root in NOT_MODELS:
             return
         if entity.root not in _KNOWN_ROOTS:
             self.warnings.ignore_type(entity)
             return
-        out.append(self.model(entity, placement))
-        height_m = model_size(entity, self.units)[2]
+        out.append(self.model(entity, placement, size_m))
+        height_m = (size_m or model_size(entity, self.units))[2]
         stacks = flag(entity, "stack_children", True)
         for child in entity.children:
             self.tree(
@@ -265,7 +277,8 @@ class ModelBuilder:
 
 _KNOWN_ROOTS = frozenset(
     {"model", "position", "ranger", "laser", "blobfinder", "fiducial", "gripper", "camera", "actuator",
-     "bumper", "blinkenlight", "lightindicator", "floorplan", "map", "sonar", "ptz", "speech", "gps"}
+     "bumper", "blinkenlight", "lightindicator", "floorplan", "map", "sonar", "ptz", "speech", "gps",
+     "pioneer2dx", "pioneer3dx"}  # the Pioneers wallfollow knows even without Stage's pioneer.inc
 )  # fmt: skip
 
 

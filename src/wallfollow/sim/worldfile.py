@@ -2,10 +2,10 @@
 
 :mod:`wallfollow.sim.worldsyntax` parses the file as Stage does (includes, ``define`` chains, nested
 models). This module interprets the instantiated models: Pioneer-based robots are the robots wallfollow
-simulates (their lasers, their body's height); every other model, other robots included, is a static
-obstacle with Stage's geometry (:mod:`wallfollow.sim.stage_models`). What cannot be simulated is named once
-per kind in ``warnings``; what wallfollow simulates its own way is said in ``notes``. Every failure is a
-:class:`WallfollowError` naming the file and line.
+simulates (the first one's lasers and body heights; where they stand); every other model, the other robots
+included, is a static obstacle with Stage's geometry (:mod:`wallfollow.sim.stage_models`). What cannot be
+simulated is named once per kind in ``warnings``; what wallfollow simulates its own way is said in
+``notes``. Every failure is a :class:`WallfollowError` naming the file and line.
 """
 
 from __future__ import annotations
@@ -408,15 +408,21 @@ def load_worldfile(path: str | Path) -> WorldSpec:
 def _interpret(
     entities: tuple[Entity, ...], units: Units, warnings: Warnings
 ) -> tuple[tuple[RobotSpec, ...], tuple[FloorplanSpec, ...], tuple[ModelSpec, ...]]:
-    """Pioneer robots to simulate; everything else through Stage's model geometry."""
-    robot_reader = _RobotReader(units, warnings)
+    """The first Pioneer is the robot wallfollow simulates; the other Pioneers are read for their poses
+    and lasers but, as every other model, go through Stage's model geometry: static obstacles, as Stage's
+    robots are to each other."""
     builder = ModelBuilder(units, warnings)
     robots: list[RobotSpec] = []
     floorplans: list[FloorplanSpec] = []
     models: list[ModelSpec] = []
     for entity in entities:
         if entity.has_type(*_ROBOT_TYPES):
-            robots.append(robot_reader.robot(entity))
+            simulated = not robots
+            reader = _RobotReader(units, warnings if simulated else Warnings(""))
+            robots.append(reader.robot(entity))
+            if not simulated:
+                size_m = size3(entity, units, _PIONEER_SIZE_M[robots[-1].model])
+                builder.tree(entity, local_placement(entity, units), models, size_m)
             continue
         if entity.has_type(*FLOORPLAN_TYPES):
             floorplan = _floorplan(entity, units, warnings)
