@@ -86,10 +86,34 @@ def test_simple_world() -> None:
     assert world.robots[1].pose == pytest.approx((-3.946, -6.947, 45.0))
     for robot in world.robots:
         (laser,) = robot.lasers  # the 16 sonars of p2dx_sonar are not lasers
-        assert laser == LaserModelSpec("sicklaser", laser.pose, 0.0, 8.0, 180.0, 180)
+        assert laser == LaserModelSpec("sicklaser", laser.pose, 0.0, 8.0, 180.0, 180, laser.height_m)
         assert laser.pose == pytest.approx((0.0, 0.0, 0.0))
-    assert any("obstacle_return 0" in w and "'cave'" in w for w in world.warnings)
-    assert all(w.startswith("simple.world: ") for w in world.warnings)
+        # The sensor's rays: on the 0.22 m body, 0.1 m up the sick sensor's pose, half its 0.02 m size.
+        assert laser.height_m == pytest.approx(0.33)
+        assert robot.body_z_m == pytest.approx((0.0, 0.22))
+    assert world.laser_height_m == pytest.approx(0.33)
+    assert world.warnings == ()  # the Pioneer's velocity bounds are wallfollow's; nothing is lost
+    assert any("obstacle_return 0" in n and "'cave'" in n for n in world.notes)
+    assert all(n.startswith("simple.world: ") for n in world.notes)
+    # The floorplan, as a model; r1 (a robot beside the one wallfollow simulates) with its parts.
+    model, *robot_parts = world.models
+    assert (model.kind, model.floorplan, model.obstacle_return, model.ranger_visible) == (
+        "floorplan",
+        True,
+        False,
+        True,
+    )
+    assert model.bitmap is not None and model.bitmap.z_m == pytest.approx((0.0, 0.8))
+    assert [m.kind for m in robot_parts] == ["pioneer2dx", "p2dx_sonar", "sicklaser"]
+    body, sonar, laser_box = robot_parts
+    (block,) = body.blocks
+    assert block.z_m == pytest.approx((0.0, 0.22))
+    xs = [x for x, _ in block.points_m]
+    assert (min(xs), max(xs)) == pytest.approx(
+        (-3.946 - 0.22 - 0.04 * 0.7071, -3.946 + 0.22 - 0.04 * 0.7071), abs=0.05
+    )
+    assert sonar.no_body and not sonar.blocks
+    assert laser_box.blocks[0].z_m == pytest.approx((0.22, 0.41))  # the SICK's box on the robot's top
 
 
 def test_everything_world() -> None:
@@ -113,12 +137,28 @@ def test_everything_world() -> None:
 
     warnings = world.warnings
     assert len(warnings) == len(set(warnings))
-    for type_name, count in [("puck", 3), ("silly", 2), ("create", 4), ("fiducial", 8), ("camera", 1)]:
+    # Only the simulated robot's own sensors and gripper cannot be simulated; the pucks, the silly bitmaps,
+    # the Creates and the seven other robots are models with bodies.
+    for type_name in ("fiducial", "gripper", "blobfinder"):
         matching = [w for w in warnings if f"'{type_name}'" in w]
         assert len(matching) == 1, (type_name, warnings)
-        assert f"({count} instance" in matching[0]
-    assert sum("obstacle_return 0" in w and "'hospital'" in w for w in warnings) == 1
-    assert not any("'window'" in w or "'block'" in w or "p2dx" in w for w in warnings)
+        assert "(1 instance" in matching[0]
+    assert len(warnings) == 3, warnings
+    assert sum("obstacle_return 0" in n and "'hospital'" in n for n in world.notes) == 1
+    kinds = [m.kind for m in world.models]
+    assert {k: kinds.count(k) for k in set(kinds)} == {
+        "floorplan": 1,
+        "puck": 3,
+        "silly": 2,
+        "create": 4,
+        "bumper": 4,  # each Create's bumper array: a sensor without a body
+        "trickedoutpioneer": 7,
+        "p2dx_sonar": 7,
+        "ranger": 7,
+        "sicklaser": 7,
+        "fiducial": 7,
+        "camera": 1,  # on redrobot_w_camera, the second robot
+    }
 
 
 def test_autolab_world_has_no_pioneers() -> None:
@@ -127,9 +167,11 @@ def test_autolab_world_has_no_pioneers() -> None:
     assert floorplan.bitmap.name == "autolab.png"
     assert floorplan.size_m == pytest.approx((20.0, 20.0))
     assert floorplan.boundary is True
-    assert world.robots == ()
-    assert any("'cb'" in w and "30 instances" in w for w in world.warnings), world.warnings
-    assert any("'charger'" in w and "15 instances" in w for w in world.warnings)
+    assert world.robots == ()  # the Chatterboxes are Creates: static obstacles, not simulated robots
+    assert world.warnings == ()
+    kinds = [m.kind for m in world.models]
+    assert (kinds.count("cb"), kinds.count("charger")) == (30, 15)
+    assert world.laser_height_m == pytest.approx(0.23)  # no robot: the built-in worlds' laser
 
 
 def test_tokens_keep_their_lines() -> None:
@@ -312,8 +354,9 @@ def test_stage2_poses_and_stage3_lasers(tmp_path: Path) -> None:
     assert (stage2_map.size_m, stage2_map.pose) == ((30.0, 20.0), (1.0, 2.0, 45.0))
     old, defaults = world.robots
     assert old.pose == (1.5, -2.0, 30.0)
-    assert old.lasers == (LaserModelSpec("sick_laser", (0.1, 0.2, 45.0), 0.1, 12.0, 270.0, 541),)
-    assert defaults.lasers == (LaserModelSpec("laser", (0.0, 0.0, 0.0), 0.0, 8.0, 180.0, 180),)
+    # Stage 3 lasers: a 0.2 m tall laser model on the 0.22 m Pioneer, its rays half way up.
+    assert old.lasers == (LaserModelSpec("sick_laser", (0.1, 0.2, 45.0), 0.1, 12.0, 270.0, 541, 0.32),)
+    assert defaults.lasers == (LaserModelSpec("laser", (0.0, 0.0, 0.0), 0.0, 8.0, 180.0, 180, 0.32),)
 
 
 def test_laser_mount_composes_ranger_and_sensor_poses(tmp_path: Path) -> None:
@@ -359,10 +402,18 @@ def test_inheritance_overrides_and_snapshots(tmp_path: Path) -> None:
         (2, 3, -90),
     )
     # without sick.inc, `sicklaser` is an undefined type: read as a Stage 3 laser with Stage's defaults
-    assert first.lasers == (LaserModelSpec("sicklaser", (0.0, 0.0, 0.0), 0.0, 8.0, 180.0, 180),)
+    assert first.lasers == (LaserModelSpec("sicklaser", (0.0, 0.0, 0.0), 0.0, 8.0, 180.0, 180, 0.32),)
     assert second.name == "inst" and second.pose == (1.0, 1.0, 0.0)
     assert [laser.pose for laser in second.lasers] == [(0.0, 0.0, 0.0), (0.0, 0.1, 180.0)]
-    assert any("'base'" in w and "1 instance" in w for w in world.warnings)
+    # The second robot stands where it is, a static obstacle; `base` is now a bare position model, a robot
+    # wallfollow does not simulate: a static obstacle too. The second robot's `sicklaser`s, defined nowhere
+    # (Stage itself refuses them), have no geometry.
+    assert [(m.kind, m.name, len(m.blocks)) for m in world.models] == [
+        ("child", "inst", 1),
+        ("base", "not a pioneer", 1),
+    ]
+    (warning,) = world.warnings
+    assert "'sicklaser' (2 instances; not defined before use and not a Stage built-in)" in warning
 
 
 def test_stock_defines_through_inheritance(tmp_path: Path) -> None:
@@ -398,14 +449,21 @@ def test_skipped_things_warn_once_each(tmp_path: Path) -> None:
     interval_sim 50
     """
     world = load_worldfile(_write(tmp_path, "k.world", text))
-    assert world.floorplans == ()
+    assert world.floorplans == ()  # a floorplan without a bitmap is a model: a box of its size
+    assert [(m.kind, m.name) for m in world.models] == [
+        ("floorplan", "empty"),
+        ("slow", ""),
+        ("fiducial", ""),
+    ]
     assert len(world.robots) == 2
     warnings = world.warnings
-    assert len(warnings) == len(set(warnings)) == 6, warnings
+    assert len(warnings) == len(set(warnings)) == 4, warnings
     assert all(w.startswith("k.world: ") for w in warnings)
-    expected = ["'empty'", "'zorg' (2 instances; not defined", "'velocity_bounds'", "'omni'", "'fiducial' (2"]
-    for fragment in [*expected, "'interval_sim'"]:
+    # The second `slow` is a static obstacle: its fiducial finder is a sensor without a body, not a warning.
+    expected = ["'zorg' (2 instances; not defined", "'velocity_bounds'", "'omni'", "'fiducial' (1"]
+    for fragment in expected:
         assert sum(fragment in w for w in warnings) == 1, (fragment, warnings)
+    assert [n.split(": ")[1] for n in world.notes] == ["interval_sim"]  # simulated its own way
 
 
 def test_parse_worldfile_keeps_syntax(tmp_path: Path) -> None:
