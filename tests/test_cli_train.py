@@ -305,8 +305,9 @@ def test_evaluate_bad_world_is_one_line(trained: Path, capsys: pytest.CaptureFix
 
 def _learning_bytes(run: Path) -> dict[str, bytes]:
     """What learning wrote: meta.json and the checkpoint hold wall times, so of the checkpoint only its
-    learning state is kept."""
-    out = {k: v for k, v in _tree_bytes(run).items() if k not in ("meta.json", "checkpoint.npz")}
+    learning state is kept; the lock file is not content."""
+    skip = ("meta.json", "checkpoint.npz", ".wallfollow-lock")  # (a --seeds run is locked at its root)
+    out = {k: v for k, v in _tree_bytes(run).items() if k not in skip}
     with np.load(run / "checkpoint.npz") as ck:
         for key in ("q", "visits", "rng_state", "episodes_csv", "replay_starts"):
             out[f"checkpoint:{key}"] = ck[key].tobytes()
@@ -319,7 +320,8 @@ def test_train_seeds_equals_each_seed_alone(tmp_path: Path, capsys: pytest.Captu
     argv = ["train", "--config", "paper", *_set_args(sets), "--quiet"]
     assert main([*argv, "--seeds", "0-3", "--out", str(tmp_path / "many")]) == 0
     assert "by 4 learners" in capsys.readouterr().out
-    assert sorted(p.name for p in (tmp_path / "many").iterdir()) == [f"seed-{i}" for i in range(4)]
+    made = sorted(p.name for p in (tmp_path / "many").iterdir())
+    assert made == [".wallfollow-lock", ".wallfollow-run", *(f"seed-{i}" for i in range(4))]
     for seed in range(4):
         assert main([*argv, "--seed", str(seed), "--out", str(tmp_path / f"one{seed}")]) == 0
         many = _learning_bytes(tmp_path / "many" / f"seed-{seed}")
@@ -338,7 +340,7 @@ def test_train_seeds_bad_spec_and_existing_dirs(tmp_path: Path, capsys: pytest.C
     assert not (tmp_path / "x").exists()
     (tmp_path / "y" / "seed-1").mkdir(parents=True)
     rc = main(["train", *_set_args(TINY_SETS), "--seeds", "0-2", "--out", str(tmp_path / "y"), "--quiet"])
-    assert_one_line_error(rc, capsys.readouterr().err, "seed-1")
+    assert_one_line_error(rc, capsys.readouterr().err, f"{tmp_path / 'y'}: exists")
     assert sorted(p.name for p in (tmp_path / "y").iterdir()) == ["seed-1"]  # nothing else created
 
 

@@ -117,6 +117,9 @@ def test_open_run_validates_before_anything_is_written(tmp_path: Path) -> None:
     runs.train_new(_tiny(), out, stop=_stop_after(2))
     job = runs.open_run(out)
     assert job.resume is not None and job.episodes_done == 2 and not job.finished
+    with pytest.raises(WallfollowError, match=r"being written by another wallfollow process \(pid \d+"):
+        runs.open_run(out)  # the job holds the run's lock
+    job.run.release()
     (out / "episodes.csv").write_text("stage,episode\n", encoding="utf-8")
     with pytest.raises(WallfollowError, match=r"episodes\.csv"):
         runs.open_run(out)

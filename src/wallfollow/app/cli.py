@@ -150,7 +150,11 @@ def _add_train(subparsers: Subparsers) -> None:
         metavar="KEY=VALUE",
         help="override any config key, e.g. --set agent.gamma=0.9 --set stages.0.episodes=100",
     )
-    p.add_argument("--force", action="store_true", help="replace an existing run directory")
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="replace an existing run directory wallfollow made (whole, once the new one is built)",
+    )
     p.add_argument(
         "--resume", type=Path, default=None, metavar="RUN", help="continue RUN from its checkpoint.npz"
     )

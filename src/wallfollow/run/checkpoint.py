@@ -33,7 +33,6 @@ import io
 import json
 import math
 import time
-import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -43,7 +42,7 @@ from numpy.typing import NDArray
 
 from wallfollow.config import Config, to_toml
 from wallfollow.errors import WallfollowError
-from wallfollow.run.rundir import EPISODE_FIELDS, RunDir, episodes_csv_bytes, save_npz
+from wallfollow.run.rundir import EPISODE_FIELDS, RunDir, episodes_csv_bytes, read_npz, save_npz
 
 CHECKPOINT_VERSION = 2
 _SCALARS = {
@@ -120,7 +119,7 @@ def load_checkpoint(path: Path, cfg: Config, n_states: int) -> Checkpoint:
     """Read and validate ``path`` against the run's config: version, shapes, dtypes, finite values,
     counters consistent with each other, with the config's curriculum and with the embedded episode log."""
     where = str(path)
-    arrays = _read_npz(path)
+    arrays = read_npz(path, "checkpoint")
     for key, kinds in _SCALARS.items():
         if key not in arrays or arrays[key].shape != () or arrays[key].dtype.kind not in kinds:
             raise WallfollowError(f"missing or malformed {key!r}; not a wallfollow checkpoint?", where)
@@ -179,23 +178,6 @@ def _check_against_config(ck: Checkpoint, cfg: Config, where: str) -> None:
         raise WallfollowError(f"replay_stage {ck.replay_stage} is not the next episode's replay stage", where)
     if ck.states != int(ck.visits.sum()) or not math.isfinite(ck.wall_s):
         raise WallfollowError(f"states {ck.states} disagrees with the visit counts", where)
-
-
-def _read_npz(path: Path) -> dict[str, NDArray[Any]]:
-    try:
-        with open(path, "rb") as f:
-            if f.read(4) != b"PK\x03\x04":  # numpy would guess "pickled data" for any other bytes
-                raise WallfollowError("not an .npz archive (corrupt, or not a checkpoint)", str(path))
-        with np.load(path, allow_pickle=False) as data:
-            if not isinstance(data, np.lib.npyio.NpzFile):
-                raise WallfollowError("not an .npz archive", str(path))
-            return {k: np.asarray(data[k]) for k in data.files}
-    except FileNotFoundError:
-        raise WallfollowError("checkpoint not found", str(path)) from None
-    except AttributeError:  # a plain .npy array has no context manager
-        raise WallfollowError("not an .npz archive", str(path)) from None
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
-        raise WallfollowError(f"cannot read checkpoint: {exc}", str(path)) from None
 
 
 def _check_rows(rows: list[dict[str, str]], ck: Checkpoint, text: bytes, where: str) -> None:

@@ -9,16 +9,18 @@ runs/NAME/
   checkpoint.npz  everything needed to resume bit-identically (see ``checkpoint.py``)
 ```
 A new run directory appears complete or not at all: it is built under a temporary sibling name with its
-config and metadata, then renamed into place.
+config, metadata and marker, then renamed into place, and it is locked by the one process writing it
+(``folders.py``). Arrays are read from ``.npz`` files only after their headers say they fit the limits.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import json
+import math
 import os
-import shutil
 import zipfile
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -29,22 +31,33 @@ from numpy.typing import NDArray
 
 from wallfollow.config import Config, to_toml
 from wallfollow.errors import WallfollowError
+from wallfollow.run.folders import FolderLock, create_staged, write_marker
 
 EPISODE_FIELDS = (
     "stage", "episode", "start_x_m", "start_y_m", "start_theta_rad", "steps", "sim_s", "return",
     "distance_m", "end", "epsilon",
 )  # fmt: skip
+MAX_NPZ_ARRAY_BYTES = 256 * 2**20  # any one array read from an .npz (a Q table of 3^8 states is 157 kB)
+MAX_NPZ_TOTAL_BYTES = 512 * 2**20  # all arrays of one .npz
+MAX_NPZ_ARRAYS = 64
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
     """Write to a temporary name in the same folder, flush, fsync, rename into place."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    with open(tmp, "wb") as f:
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException as exc:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        if isinstance(exc, OSError) and exc.filename in (None, str(tmp)):  # name the file meant, not ours
+            raise OSError(exc.errno, exc.strerror, str(path)) from None
+        raise
     _fsync_dir(path.parent)
 
 
@@ -77,35 +90,73 @@ def episodes_csv_bytes(rows: Iterable[Mapping[str, Any]]) -> bytes:
     return buf.getvalue().encode("utf-8")
 
 
-def load_q(path: Path) -> tuple[NDArray[np.float64], NDArray[np.int64] | None]:
-    """Q (states, actions) and visit counts (or None) from an ``.npz``, validated; never unpickles."""
+def read_npz(path: Path, what: str) -> dict[str, NDArray[Any]]:
+    """Every array of an ``.npz``, each ``.npy`` header read (and checked against the limits) before
+    its data, so that a file declaring a huge array fails at once instead of allocating; never unpickles.
+
+    ``what`` names the file in errors ("Q file", "checkpoint")."""
     try:
         with open(path, "rb") as f:
-            signature = f.read(6)
+            if f.read(4) != b"PK\x03\x04":  # numpy would guess "pickled data" for any other bytes
+                raise WallfollowError(f"not an .npz archive (corrupt, or not a {what})", str(path))
+        with zipfile.ZipFile(path) as archive:
+            members = archive.infolist()
+            if len(members) > MAX_NPZ_ARRAYS:
+                raise WallfollowError(
+                    f"{len(members)} arrays, more than a {what} has ({MAX_NPZ_ARRAYS})", str(path)
+                )
+            sizes = {m.filename: _npy_bytes(archive, m, what, path) for m in members}
+            if sum(sizes.values()) > MAX_NPZ_TOTAL_BYTES:
+                raise WallfollowError(
+                    f"declares {sum(sizes.values()):,} bytes of arrays, more than the limit of "
+                    f"{MAX_NPZ_TOTAL_BYTES:,}; is it a {what}?",
+                    str(path),
+                )
+            out = {}
+            for m in members:
+                with archive.open(m) as member:
+                    out[m.filename[: -len(".npy")]] = np.lib.format.read_array(member, allow_pickle=False)
+            return out
     except FileNotFoundError:
-        raise WallfollowError("Q file not found", str(path)) from None
-    except OSError as exc:
-        raise WallfollowError(f"cannot read Q file: {exc}", str(path)) from None
-    if not signature.startswith((b"PK\x03\x04", b"\x93NUMPY")):  # numpy would guess "pickled data"
-        raise WallfollowError("not an .npz archive (corrupt, or not a Q file)", str(path))
-    try:
-        loaded = np.load(path, allow_pickle=False)
-    except FileNotFoundError:
-        raise WallfollowError("Q file not found", str(path)) from None
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
-        raise WallfollowError(f"cannot read Q file: {exc}", str(path)) from None
-    if not isinstance(loaded, np.lib.npyio.NpzFile):
-        raise WallfollowError("not an .npz archive with an array 'q'", str(path))
-    try:
-        with loaded as data:
-            if "q" not in data.files:
-                raise WallfollowError("no array 'q' in the file", str(path))
-            q = np.asarray(data["q"])
-            visits = np.asarray(data["visits"]) if "visits" in data.files else None
-    except WallfollowError:
-        raise
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
-        raise WallfollowError(f"cannot read Q file: {exc}", str(path)) from None
+        raise WallfollowError(f"{what} not found", str(path)) from None
+    except IsADirectoryError:
+        raise WallfollowError(f"is a directory, not a {what}", str(path)) from None
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, zipfile.LargeZipFile) as exc:
+        raise WallfollowError(f"cannot read {what}: {exc}", str(path)) from None
+
+
+def _npy_bytes(archive: zipfile.ZipFile, member: zipfile.ZipInfo, what: str, path: Path) -> int:
+    """Bytes of the array a member holds, from its header alone; refuses what is not a plain array."""
+    if not member.filename.endswith(".npy"):
+        raise WallfollowError(f"{member.filename!r} is not an array; not a {what}?", str(path))
+    with archive.open(member) as f:
+        version = np.lib.format.read_magic(f)
+        if version == (1, 0):
+            shape, _, dtype = np.lib.format.read_array_header_1_0(f)
+        elif version == (2, 0):
+            shape, _, dtype = np.lib.format.read_array_header_2_0(f)
+        else:
+            raise WallfollowError(
+                f"array format {version} of {member.filename!r} is not supported", str(path)
+            )
+    if dtype.hasobject:
+        raise WallfollowError(f"{member.filename!r} holds Python objects (pickle); refused", str(path))
+    n_bytes = math.prod(int(d) for d in shape) * dtype.itemsize
+    if n_bytes > MAX_NPZ_ARRAY_BYTES:
+        raise WallfollowError(
+            f"array {member.filename[:-4]!r} declares shape {tuple(shape)} ({n_bytes:,} bytes), more than "
+            f"the limit of {MAX_NPZ_ARRAY_BYTES:,} bytes; is it a {what}?",
+            str(path),
+        )
+    return n_bytes
+
+
+def load_q(path: Path) -> tuple[NDArray[np.float64], NDArray[np.int64] | None]:
+    """Q (states, actions) and visit counts (or None) from an ``.npz``, validated; never unpickles."""
+    arrays = read_npz(path, "Q file")
+    if "q" not in arrays:
+        raise WallfollowError("no array 'q' in the file", str(path))
+    q, visits = arrays["q"], arrays.get("visits")
     if q.ndim != 2 or q.shape[1] != 3 or q.shape[0] < 1 or q.dtype != np.float64:
         raise WallfollowError(f"Q must be a float64 array (states, 3), got {q.dtype} {q.shape}", str(path))
     if not np.isfinite(q).all():
@@ -118,38 +169,43 @@ def load_q(path: Path) -> tuple[NDArray[np.float64], NDArray[np.int64] | None]:
 class RunDir:
     """Paths and writers of one run's directory."""
 
-    def __init__(self, path: Path) -> None:
+    def __init__(self, path: Path, lock: FolderLock | None = None) -> None:
         self.path = Path(path)
+        self.lock = lock  # held while this process writes the directory
 
     @classmethod
     def create(
         cls, path: Path, force: bool = False, cfg: Config | None = None, meta: Mapping[str, Any] | None = None
     ) -> RunDir:
-        """A new run directory, empty or holding ``cfg`` and ``meta``, renamed into place complete.
+        """A new run directory, holding its marker and ``cfg`` and ``meta`` when given, renamed into place
+        complete and locked by this process (``run.lock``).
 
-        Refuses an existing non-empty one unless ``force`` (then it is replaced)."""
-        path = Path(path)
-        if path.exists() and (not path.is_dir() or any(path.iterdir())):
-            if not force:
-                raise WallfollowError(
-                    "run directory exists; use --resume to continue it or --force to replace it", str(path)
-                )
-            if path.is_dir():
-                shutil.rmtree(path)
-            else:
-                path.unlink()
-        path.parent.mkdir(parents=True, exist_ok=True)
-        staging = cls(path.with_name(f".{path.name}.new{os.getpid()}"))
-        if staging.path.exists():
-            shutil.rmtree(staging.path)
-        staging.path.mkdir()
+        Refuses an existing non-empty one unless ``force`` and it is a folder wallfollow made (then the
+        new one replaces it whole); see ``folders.create_staged``."""
+        by = str(meta.get("by", "train")) if meta is not None else "train"
+        lock = create_staged(Path(path), "run", by, force, lambda staging: cls.fill(staging, cfg, meta))
+        return cls(path, lock)
+
+    @classmethod
+    def fill(cls, folder: Path, cfg: Config | None, meta: Mapping[str, Any] | None) -> None:
+        """Write the config and meta of a run being built at ``folder`` (a staging folder)."""
+        run = cls(folder)
         if cfg is not None:
-            staging.write_config(cfg)
+            run.write_config(cfg)
         if meta is not None:
-            staging.write_meta(meta)
-        os.replace(staging.path, path)  # onto nothing or an empty folder: atomic
-        _fsync_dir(path.parent)
-        return cls(path)
+            run.write_meta(meta)
+
+    @classmethod
+    def make_inside(cls, folder: Path, by: str, cfg: Config, meta: Mapping[str, Any]) -> None:
+        """A marked run directory ``folder`` inside a staging folder (one ``seed-N`` of a ``--seeds`` run)."""
+        folder.mkdir()
+        write_marker(folder, "run", by)
+        cls.fill(folder, cfg, meta)
+
+    def release(self) -> None:
+        """Unlock the directory (done writing)."""
+        if self.lock is not None:
+            self.lock.release()
 
     @property
     def checkpoint_path(self) -> Path:

@@ -10,8 +10,10 @@ that Python code does the same without the command line::
     runs.resume(Path("runs/robust"))  # after a stop or a kill: continues every seed-N/, bit-identically
     cfg, q, q_path = runs.load_policy(Path("runs/robust/seed-0"))
 
-A run directory is created complete (``RunDir.create``) with its config and ``meta.json``; resuming
-validates the config, the checkpoint and the episode log against each other before anything is written.
+A run directory is created complete (``RunDir.create``) with its config and ``meta.json`` (a ``--seeds``
+run's root is created complete with every ``seed-N/``); resuming validates the config, the checkpoint and
+the episode log against each other before anything is written. Whoever writes a run holds its lock
+(``folders.py``) from creating or opening it to the end of training: a second writer is refused.
 """
 
 from __future__ import annotations
@@ -29,8 +31,9 @@ from wallfollow.config import Config, apply_overrides, load_config
 from wallfollow.errors import WallfollowError
 from wallfollow.run import meta as run_meta
 from wallfollow.run.checkpoint import Checkpoint, check_episodes_file, load_checkpoint
+from wallfollow.run.folders import FolderLock, create_staged, read_marker, remove_leftovers, remove_temp_files
 from wallfollow.run.rundir import RunDir, load_q
-from wallfollow.run.train import ManyProgress, TrainResult, train_many
+from wallfollow.run.train import ManyProgress, TrainResult, check_lockstep, train_many
 from wallfollow.task.encoding import StateEncoder
 
 RUNS_ROOT = Path("runs")  # where run directories go unless told otherwise, relative to the working dir
@@ -74,39 +77,47 @@ def new_jobs(
     """New run directories, each holding its config and ``meta.json``: with ``seeds`` None one run of
     ``cfg`` in ``out``; else one per seed in ``out/seed-N/``, trained in lockstep.
 
-    Refuses an existing run directory unless ``force`` (then it is replaced); for many seeds, before any
-    directory is created.
+    Refuses an existing non-empty ``out`` unless ``force`` and wallfollow made it (then the new run
+    replaces it whole, once complete). The runs are locked by this process until ``train_jobs`` ends.
     """
     chosen = [cfg.seed] if seeds is None else list(seeds)
+    check_lockstep(len(chosen), StateEncoder(cfg.encoder).n_states)
     cfgs = [cfg] if seeds is None else [apply_overrides(cfg, [f"seed={seed}"]) for seed in chosen]
+    metas = [run_meta.started(c, "train", chosen if seeds is not None else ()) for c in cfgs]
     if seeds is None:
-        outs = [out if out is not None else default_out(cfgs[0], many=False)]
-    else:
-        root = out if out is not None else default_out(cfg, many=True)
-        outs = [root / f"seed-{seed}" for seed in chosen]
-        existing = [o for o in outs if o.exists()]
-        if existing and not force:  # refuse as a whole
-            raise WallfollowError("run directory exists; use --force to replace it", str(existing[0]))
-    jobs = []
-    for c, path in zip(cfgs, outs, strict=True):
-        meta = run_meta.started(c, "train", chosen if len(cfgs) > 1 else ())
-        jobs.append(Job(RunDir.create(path, force=force, cfg=c, meta=meta), c, None, meta))
-    return jobs
+        run = RunDir.create(out if out is not None else default_out(cfg, many=False), force, cfg, metas[0])
+        return [Job(run, cfg, None, metas[0])]
+    root = Path(out if out is not None else default_out(cfg, many=True))
+
+    def fill(staging: Path) -> None:
+        for c, m in zip(cfgs, metas, strict=True):
+            RunDir.make_inside(staging / f"seed-{c.seed}", "train", c, m)
+
+    lock = create_staged(root, "seeds", "train", force, fill)
+    return [Job(RunDir(root / f"seed-{c.seed}", lock), c, None, m) for c, m in zip(cfgs, metas, strict=True)]
 
 
-def open_run(path: Path) -> Job:
-    """A run directory to continue, validated: its config, checkpoint (None if it has none yet) and
+def open_run(path: Path, lock: FolderLock | None = None) -> Job:
+    """A run directory to continue, locked (by ``lock`` when its parent's lock covers it) and cleared of
+    what a killed writer left, then validated: its config, checkpoint (None if it has none yet) and
     episode log agree; ``meta.json`` is read if it can be (it is metadata only)."""
     run = RunDir(path)
     if not run.path.is_dir():
         raise WallfollowError("no such run directory to resume", str(run.path))
     if not run.config_path.is_file():
         raise WallfollowError("not a run directory (no config.toml)", str(run.path))
-    cfg = load_config(run.config_path)
-    ck = None
-    if run.checkpoint_path.exists():
-        ck = load_checkpoint(run.checkpoint_path, cfg, StateEncoder(cfg.encoder).n_states)
-        check_episodes_file(run, ck)
+    run.lock = lock if lock is not None else FolderLock.take(run.path, "resume")
+    try:
+        remove_temp_files(run.path)
+        cfg = load_config(run.config_path)
+        ck = None
+        if run.checkpoint_path.exists():
+            ck = load_checkpoint(run.checkpoint_path, cfg, StateEncoder(cfg.encoder).n_states)
+            check_episodes_file(run, ck)
+    except BaseException:
+        if lock is None:
+            run.release()
+        raise
     meta: dict[str, Any] = {}
     try:
         loaded = json.loads(run.meta_path.read_text(encoding="utf-8"))
@@ -118,14 +129,28 @@ def open_run(path: Path) -> Job:
 
 def resume_jobs(path: Path) -> list[Job]:
     """The unfinished runs of ``path`` (one run directory, or every ``seed-N/`` of a many-seed run), each
-    validated and its meta stamped ``resumed``; finished ones are left out and untouched."""
+    locked and validated and its meta stamped ``resumed``; finished ones are left out and untouched.
+
+    A ``--seeds`` run is locked at its root, also when one ``seed-N/`` of it is resumed alone."""
     root = Path(path)
     many = not (root / "config.toml").exists() and sorted(root.glob("seed-*/config.toml"))
-    jobs = [open_run(p.parent) for p in many] if many else [open_run(root)]
+    marker = None if many else read_marker(root.parent)
+    one_of_many = marker is not None and marker["kind"] == "seeds"
+    covering = FolderLock.take(root if many else root.parent, "resume") if many or one_of_many else None
+    try:
+        jobs = [open_run(p.parent, covering) for p in many] if many else [open_run(root, covering)]
+    except BaseException:
+        if covering is not None:
+            covering.release()
+        raise
+    remove_leftovers(root)
     now = run_meta.now_utc()
     todo = [job for job in jobs if not job.finished]
     for job in todo:
         job.meta.setdefault("resumed", []).append(now)
+    if not todo:
+        for job in jobs:
+            job.run.release()
     return todo
 
 
@@ -139,15 +164,19 @@ def train_jobs(
     """
     if not jobs:
         return []
-    for job in jobs:
-        job.run.write_meta(job.meta)
-    results = train_many(
-        [j.cfg for j in jobs], [j.run for j in jobs], progress, stop, [j.resume for j in jobs]
-    )
-    for job, r in zip(jobs, results, strict=True):
-        job.run.write_meta(
-            run_meta.finished(job.meta, len(r.episodes), r.states, r.wall_s, r.sim_s, r.stopped)
+    try:
+        for job in jobs:
+            job.run.write_meta(job.meta)
+        results = train_many(
+            [j.cfg for j in jobs], [j.run for j in jobs], progress, stop, [j.resume for j in jobs]
         )
+        for job, r in zip(jobs, results, strict=True):
+            job.run.write_meta(
+                run_meta.finished(job.meta, len(r.episodes), r.states, r.wall_s, r.sim_s, r.stopped)
+            )
+    finally:
+        for job in jobs:
+            job.run.release()
     return results
 
 

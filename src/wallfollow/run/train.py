@@ -30,7 +30,11 @@ from wallfollow.run.checkpoint import Checkpoint, Checkpointer
 from wallfollow.run.noise import NoiseAhead
 from wallfollow.run.replay import failure_starts
 from wallfollow.run.rundir import RunDir
+from wallfollow.task.encoding import StateEncoder
 from wallfollow.task.task import ENDS, WallFollowTasks
+
+MAX_LOCKSTEP_LEARNERS = 10_000  # learners in one lockstep run (train --seeds, a trial's block of seeds)
+MAX_LOCKSTEP_Q_BYTES = 256 * 2**20  # their Q tables together (visit counts and traces as much again)
 
 
 @dataclass(frozen=True)
@@ -88,6 +92,17 @@ Progress = Callable[[EpisodeLog, int], None]  # (the episode just finished, stat
 ManyProgress = Callable[[int, EpisodeLog, int], None]  # (learner, its episode just finished, its states)
 
 
+def check_lockstep(n_learners: int, n_states: int) -> None:
+    """Refuse, before anything is allocated, more learners in lockstep than the limits allow."""
+    q_bytes = n_learners * n_states * 3 * 8
+    if n_learners > MAX_LOCKSTEP_LEARNERS or q_bytes > MAX_LOCKSTEP_Q_BYTES:
+        raise WallfollowError(
+            f"{n_learners:,} learners of {n_states:,} states in lockstep ({q_bytes:,} bytes of Q) exceed "
+            f"the limit of {MAX_LOCKSTEP_LEARNERS:,} learners and {MAX_LOCKSTEP_Q_BYTES:,} bytes; "
+            "train fewer seeds at once (e.g. --seeds 0-999, then 1000-1999)"
+        )
+
+
 def schedule(cfg: Config) -> Iterator[tuple[int, int, float]]:
     """(stage index, episode number counted from 1, epsilon) of every episode of the curriculum."""
     episode = 0
@@ -134,6 +149,7 @@ def train_many(
     """
     cfg = _common(cfgs)
     n = len(cfgs)
+    check_lockstep(n, StateEncoder(cfg.encoder).n_states)
     tasks = [WallFollowTasks(cfg, st.world, st.max_episode_s, n) for st in cfg.stages]  # every map first
     agent = make_learner(cfg.agent, n, tasks[0].encoder)
     behaviour = EpsilonGreedyBehaviour(n)
