@@ -4,20 +4,25 @@ To add a command NAME, write ``_add_NAME(subparsers)`` here, which builds its pa
 ``_command(subparsers, "NAME", ...)``, append it to ``_SUBCOMMANDS``, and write ``app/commands/NAME.py``
 with ``run(args) -> exit code``. Only the module of the command being run is imported, by name (as
 console scripts and Gymnasium's registry do), so ``wallfollow --help`` imports nothing but this file and
-stays fast. Bad input raises ``WallfollowError``, printed here as one line with exit code 2.
+stays fast. Bad input raises ``WallfollowError``, printed here as one line with exit code 2; so is an
+``OSError`` (read-only destination, disk full, ...), naming the path and the cause, once the writer has
+removed its temporary files. A closed stdout (``wallfollow evaluate ... | head``) ends quietly.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import errno
 import importlib
 import math
+import os
 import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import TypeAlias
 
-from wallfollow.app.commands import EXIT_ERROR, EXIT_INTERRUPTED
+from wallfollow.app.commands import EXIT_ERROR, EXIT_INTERRUPTED, EXIT_PIPE
 from wallfollow.errors import WallfollowError
 from wallfollow.version import __version__
 
@@ -339,13 +344,54 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help(sys.stderr)
         return EXIT_ERROR
     try:
-        return handler(module)(args)
+        code = handler(module)(args)
+        if sys.stdout is not None:  # (None when started with stdout closed: print does nothing)
+            sys.stdout.flush()  # a closed pipe shows here, not at the interpreter's exit
+        return code
     except WallfollowError as exc:
-        print(f"wallfollow: error: {' '.join(str(exc).splitlines())}", file=sys.stderr)
-        return EXIT_ERROR
+        return _error(str(exc))
+    except BrokenPipeError:
+        return _stdout_closed()
+    except OSError as exc:
+        return _error(os_error_message(exc))
     except KeyboardInterrupt:
         print("wallfollow: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+
+
+def _error(message: str) -> int:
+    print(f"wallfollow: error: {' '.join(message.splitlines())}", file=sys.stderr)
+    return EXIT_ERROR
+
+
+def _stdout_closed() -> int:
+    """The reader of stdout went away: stop quietly, as Unix tools do (output to it is dropped)."""
+    with contextlib.suppress(OSError, ValueError):
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    return EXIT_PIPE
+
+
+_OS_CAUSES = {
+    errno.ENOSPC: "no space left on device; free some space and run it again (train: --resume continues)",
+    errno.EDQUOT: "disk quota exceeded; free some space and run it again (train: --resume continues)",
+    errno.EROFS: "read-only file system; write somewhere else, or remount it read-write",
+    errno.EACCES: "permission denied; write somewhere else, or change the folder's permissions",
+    errno.EPERM: "operation not permitted; write somewhere else, or change the folder's permissions",
+    errno.ENOENT: "no such file or directory",
+    errno.EISDIR: "is a directory, where a file was expected",
+    errno.ENOTDIR: "a part of the path is a file, not a directory",
+    errno.ENAMETOOLONG: "file name too long",
+    errno.EMFILE: "too many open files",
+    errno.EIO: "input/output error (a failing disk or a lost network mount?)",
+}
+
+
+def os_error_message(exc: OSError) -> str:
+    """An ``OSError`` as ``PATH: cause[; what to do]``."""
+    cause = _OS_CAUSES.get(exc.errno or -1) or (exc.strerror or str(exc)).lower()
+    where = [str(name) for name in (exc.filename, exc.filename2) if name is not None]
+    return f"{' -> '.join(where)}: {cause}" if where else cause
 
 
 if __name__ == "__main__":

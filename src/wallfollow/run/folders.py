@@ -66,7 +66,10 @@ class FolderLock:
     def take(cls, folder: Path, by: str) -> FolderLock:
         """Lock ``folder`` for command ``by``, or refuse naming the process that holds it."""
         folder = Path(folder)
-        fd = os.open(folder / LOCK_NAME, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+        try:
+            fd = os.open(folder / LOCK_NAME, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+        except OSError as exc:  # a read-only or full disk: about the folder, not our lock file
+            raise OSError(exc.errno, exc.strerror, str(folder)) from None
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
@@ -187,9 +190,12 @@ def create_staged(
     path.parent.mkdir(parents=True, exist_ok=True)
     remove_leftovers(path)
     staging = path.with_name(f".{path.name}.new{os.getpid()}")
-    if staging.exists():
-        shutil.rmtree(staging)
-    staging.mkdir()
+    try:
+        if staging.exists():
+            shutil.rmtree(staging)
+        staging.mkdir()
+    except OSError as exc:  # about the folder asked for, not our temporary name
+        raise OSError(exc.errno, exc.strerror, str(path)) from None
     lock: FolderLock | None = None
     try:
         lock = FolderLock.take(staging, by)
@@ -200,10 +206,13 @@ def create_staged(
         lock.folder = path
         _fsync_dir(path.parent)
         return lock
-    except BaseException:
+    except BaseException as exc:
         if lock is not None:
             lock.release()
         shutil.rmtree(staging, ignore_errors=True)
+        name = getattr(exc, "filename", None)
+        if isinstance(exc, OSError) and isinstance(name, str) and name.startswith(str(staging)):
+            raise OSError(exc.errno, exc.strerror, str(path) + name[len(str(staging)) :]) from None
         raise
 
 

@@ -10,3 +10,4 @@ from __future__ import annotations
 EXIT_OK = 0
 EXIT_ERROR = 2  # bad input, as argparse uses for usage errors
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, the shell's convention (143 = 128 + SIGTERM for train)
+EXIT_PIPE = 141  # 128 + SIGPIPE: stdout's reader went away, as a Unix tool killed by SIGPIPE exits
