@@ -112,6 +112,7 @@ def test_sigkill_ten_times_then_resume_is_bit_identical(tmp_path: Path) -> None:
     proc = subprocess.run(_cmd("train", "--resume", str(out), "--quiet"), capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     assert _result_bytes(out) == expected
+    assert list(out.rglob(".*.tmp*")) == []  # whatever a kill left mid-write, resume removed
 
 
 @pytest.mark.parametrize(("sig", "code"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
