@@ -21,9 +21,10 @@ from typing import Any
 import tomli_w
 
 from wallfollow.errors import WallfollowError
-from wallfollow.sim.maps import BUILTIN_WORLDS, resolve_world
+from wallfollow.sim.maps import BUILTIN_WORLDS, MAX_RESOLUTION_M, resolve_world
 
 BUILTIN_CONFIGS = ("paper", "robust")
+MAX_SEEDS = 100_000  # seeds one spec may name (a lockstep run takes at most 10,000 of them)
 
 
 @dataclass(frozen=True)
@@ -134,6 +135,9 @@ class StageConfig:
     replay_probes: int = 20  # greedy probe episodes that look for failures (failure_replay only)
     replay_probe_s: float = 300.0  # time cap of a probe episode [s]
     replay_before_s: float = 3.0  # a replay start is the pose this long before the failure [s]
+    resolution_m: float | None = (
+        None  # cell size of this stage's world [m]; None: the config's, else the file's
+    )
 
 
 def _default_stages() -> tuple[StageConfig, ...]:
@@ -152,6 +156,7 @@ class Config:
     snapshot_every: int = 50  # Q is saved every this many episodes (the paper: 50) and at the end
     checkpoint_every_s: float = 5.0  # wall time [s] between checkpoints (also one at every Q snapshot)
     stage4_obstacle_return: bool = False  # honour `obstacle_return 0` on floorplans, as Stage 4 does
+    resolution_m: float | None = None  # cell size of every world [m] (None: each world file's own)
     laser: LaserConfig = field(default_factory=LaserConfig)
     robot: RobotConfig = field(default_factory=RobotConfig)
     encoder: EncoderConfig = field(default_factory=EncoderConfig)
@@ -165,6 +170,21 @@ class Config:
     def state_s(self) -> float:
         """Duration of one state [s]."""
         return self.episode.cycle_s * self.episode.cycles_per_state
+
+    def world_resolution_m(self, world: str) -> float | None:
+        """The cell size ``world`` is loaded at: the first stage naming it that sets one, else the config's,
+        else (None) the world file's."""
+        for st in self.stages:
+            if st.world == world and st.resolution_m is not None:
+                return st.resolution_m
+        return self.resolution_m
+
+    def at_resolution(self, resolution_m: float | None) -> Config:
+        """This config with every world loaded at ``resolution_m`` (``--resolution``); None: unchanged."""
+        if resolution_m is None:
+            return self
+        stages = tuple(dataclasses.replace(st, resolution_m=None) for st in self.stages)
+        return validate(dataclasses.replace(self, resolution_m=resolution_m, stages=stages))
 
 
 # --- validation --------------------------------------------------------------------------------------
@@ -185,6 +205,7 @@ def validate(cfg: Config) -> Config:
     every_s = cfg.checkpoint_every_s
     _check(every_s > 0, "checkpoint_every_s", f"must be positive, got {every_s}")
     _check(cfg.seed >= 0, "seed", f"must be >= 0, got {cfg.seed}")
+    _check_resolution(cfg.resolution_m, "resolution_m")
     _check(len(cfg.stages) >= 1, "stages", "at least one stage")
     for i, st in enumerate(cfg.stages):
         _validate_stage(st, f"stages.{i}")
@@ -250,6 +271,13 @@ def _validate_body(cfg: Config) -> None:
     _check(lz.noise_std_m >= 0, "laser.noise_std_m", "must be >= 0")
 
 
+def _check_resolution(resolution_m: float | None, key: str) -> None:
+    ok = resolution_m is None or 0 < resolution_m <= MAX_RESOLUTION_M
+    _check(
+        ok, key, f"must be in (0, {MAX_RESOLUTION_M:g}] m (or left out: the world file's), got {resolution_m}"
+    )
+
+
 def _validate_stage(st: StageConfig, key: str) -> None:
     _check(st.episodes >= 0, f"{key}.episodes", f"must be >= 0, got {st.episodes}")
     _check(0 <= st.epsilon <= 1, f"{key}.epsilon", f"must be in [0, 1], got {st.epsilon}")
@@ -260,6 +288,7 @@ def _validate_stage(st: StageConfig, key: str) -> None:
     _check(st.replay_probes >= 1, f"{key}.replay_probes", f"must be >= 1, got {st.replay_probes}")
     _check(st.replay_probe_s > 0, f"{key}.replay_probe_s", "must be positive")
     _check(st.replay_before_s >= 0, f"{key}.replay_before_s", "must be >= 0")
+    _check_resolution(st.resolution_m, f"{key}.resolution_m")
     try:
         resolve_world(st.world)
     except WallfollowError as exc:
@@ -299,8 +328,9 @@ def _convert(value: Any, tp: Any, key: str) -> Any:
         if not isinstance(value, str):
             raise WallfollowError(f"must be a string, got {value!r}", key)
         return value
-    if isinstance(tp, types.UnionType):  # pragma: no cover - no optional fields yet
-        raise WallfollowError("unsupported field type", key)
+    if isinstance(tp, types.UnionType):  # an optional field: None (absent from TOML) or its type
+        kinds = [t for t in typing.get_args(tp) if t is not type(None)]
+        return None if value is None else _convert(value, kinds[0], key)
     raise WallfollowError(f"unsupported field type {tp!r}", key)  # pragma: no cover
 
 
@@ -322,12 +352,14 @@ def from_dict(data: dict[str, Any]) -> Config:
     return out
 
 
-def to_dict(cfg: Config) -> dict[str, Any]:
-    """Plain dict of every field (tuples as lists), ready for TOML."""
+def to_dict(cfg: Config, keep_none: bool = False) -> dict[str, Any]:
+    """Plain dict of every field (tuples as lists), ready for TOML: optional fields left unset (None) are
+    left out unless ``keep_none``."""
 
     def plain(v: Any) -> Any:
         if dataclasses.is_dataclass(v) and not isinstance(v, type):
-            return {f.name: plain(getattr(v, f.name)) for f in dataclasses.fields(v)}
+            fields = ((f.name, getattr(v, f.name)) for f in dataclasses.fields(v))
+            return {name: plain(x) for name, x in fields if keep_none or x is not None}
         if isinstance(v, tuple | list):
             return [plain(x) for x in v]
         return v
@@ -398,7 +430,7 @@ def _parse_value(raw: str) -> Any:
 
 def apply_overrides(cfg: Config, overrides: list[str]) -> Config:
     """Apply ``key=value`` overrides (dotted keys; list items by index: ``stages.1.world=hospital``)."""
-    data = to_dict(cfg)
+    data = to_dict(cfg, keep_none=True)
     for item in overrides:
         if "=" not in item:
             raise WallfollowError("an override must look like key=value", item)
@@ -430,15 +462,20 @@ def apply_overrides(cfg: Config, overrides: list[str]) -> Config:
 
 
 def parse_seeds(spec: str) -> list[int]:
-    """``0-99`` / ``0,3,10-19`` -> sorted distinct seeds; a bad spec names itself."""
-    seeds: set[int] = set()
+    """``0-99`` / ``0,3,10-19`` -> sorted distinct seeds (at most ``MAX_SEEDS``); a bad spec names itself."""
+    ranges = []
     try:
         for part in spec.split(","):
             lo, _, hi = part.strip().partition("-")
             first, last = int(lo), int(hi) if hi else int(lo)
             if first < 0 or last < first:
                 raise ValueError
-            seeds.update(range(first, last + 1))
+            ranges.append((first, last))
     except ValueError:
         raise WallfollowError(f"--seeds: {spec!r} is not a list of seeds like 0-99 or 0,3,10-19") from None
-    return sorted(seeds)
+    count = sum(last - first + 1 for first, last in ranges)
+    if count > MAX_SEEDS:
+        raise WallfollowError(
+            f"--seeds: {spec!r} names {count:,} seeds, more than the limit of {MAX_SEEDS:,}"
+        )
+    return sorted({seed for first, last in ranges for seed in range(first, last + 1)})

@@ -64,6 +64,7 @@ def _add_world(subparsers: Subparsers) -> None:
         action="store_true",
         help="honour 'obstacle_return 0' on floorplans as Stage 4 does (robots pass through walls)",
     )
+    _add_resolution(p)
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -121,6 +122,16 @@ def _positive_float(text: str) -> float:
     return value
 
 
+def _add_resolution(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--resolution",
+        type=_positive_float,
+        default=None,
+        metavar="M",
+        help="cell size [m] of the map(s) instead of the world file's (a large floor loads at, e.g., 0.1)",
+    )
+
+
 # ---------------------------------------------------------------------------------------------------------
 # train
 
@@ -163,6 +174,7 @@ def _add_train(subparsers: Subparsers) -> None:
     p.add_argument(
         "--resume", type=Path, default=None, metavar="RUN", help="continue RUN from its checkpoint.npz"
     )
+    _add_resolution(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -184,6 +196,7 @@ def _add_evaluate(subparsers: Subparsers) -> None:
     p.add_argument("--seed", type=int, default=0, help="evaluation seed (default 0), independent of training")
     p.add_argument("--config", default=None, help="config for a bare .npz (default: the run's, else paper)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_resolution(p)
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -213,6 +226,7 @@ def _add_view(subparsers: Subparsers) -> None:
     p.add_argument(
         "--steps", type=_positive_int, default=None, help="policy steps to record or watch (default: --max-s)"
     )
+    _add_resolution(p)
 
 
 # ---------------------------------------------------------------------------------------------------------

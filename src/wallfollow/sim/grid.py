@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
@@ -20,6 +21,10 @@ IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
 
 STAGE_RESOLUTION_M = 0.02  # Stage's default cell size [m]
+# Limits, checked before anything is allocated. A grid's distance fields take ~40 bytes a cell: a 1200 x 600 m
+# floor at 0.1 m (72 million cells) loads in about a minute and 3.7 GB; 200 million took 10 GB.
+MAX_MAP_CELLS = 100_000_000
+MAX_BITMAP_PIXELS = 89_478_485  # Pillow's decompression-bomb threshold (Image.MAX_IMAGE_PIXELS)
 OBSTACLE_MAX_LEVEL = 127  # a pixel whose first channel is <= this is an obstacle (Stage's rule)
 _EDGE_TOLERANCE = 1e-9  # [pixels] so that a cell exactly on a pixel edge does not take in its neighbour
 
@@ -150,7 +155,7 @@ class OccupancyGrid:
         if not (size_x_m > 0 and size_y_m > 0 and math.isfinite(size_x_m) and math.isfinite(size_y_m)):
             raise WallfollowError(f"floorplan size must be positive, got {size_m}", where or str(bitmap))
         quarter_turns = _quarter_turns(pose[2], where or str(bitmap))
-        cells = _rasterise(obstacle, size_x_m, size_y_m, resolution_m)
+        cells = _rasterise(obstacle, size_x_m, size_y_m, resolution_m, where or str(bitmap))
         if boundary:
             cells[0, :] = cells[-1, :] = True
             cells[:, 0] = cells[:, -1] = True
@@ -160,7 +165,7 @@ class OccupancyGrid:
         return cls(np.ascontiguousarray(cells), resolution_m, origin)
 
     @classmethod
-    def union(cls, grids: Sequence[OccupancyGrid]) -> OccupancyGrid:
+    def union(cls, grids: Sequence[OccupancyGrid], where: str = "the floorplans together") -> OccupancyGrid:
         """One grid covering several (same resolution); a cell is an obstacle if it is in any of them."""
         if not grids:
             raise WallfollowError("no floorplan to build a map from")
@@ -171,6 +176,7 @@ class OccupancyGrid:
         ymin = min(g.bounds_m[1] for g in grids)
         xmax = max(g.bounds_m[2] for g in grids)
         ymax = max(g.bounds_m[3] for g in grids)
+        check_cells((xmax - xmin) / res, (ymax - ymin) / res, res, where)
         nx = int(math.ceil((xmax - xmin) / res - 1e-6))
         ny = int(math.ceil((ymax - ymin) / res - 1e-6))
         cells = np.zeros((ny, nx), dtype=np.bool_)
@@ -182,10 +188,34 @@ class OccupancyGrid:
         return cls(cells, res, (xmin, ymin))
 
 
+def check_cells(nx_cells: float, ny_cells: float, resolution_m: float, where: str) -> None:
+    """Refuse a grid of more than ``MAX_MAP_CELLS`` cells (or a non-finite count) before allocating it."""
+    cells = nx_cells * ny_cells
+    if math.isfinite(cells) and cells <= MAX_MAP_CELLS:
+        return
+    area_m2 = nx_cells * ny_cells * resolution_m**2
+    coarsest = (
+        math.ceil(math.sqrt(area_m2 / MAX_MAP_CELLS) * 1000) / 1000 if math.isfinite(area_m2) else math.inf
+    )
+    hint = f"at least {coarsest:g} m" if math.isfinite(coarsest) else "a coarser one"
+    raise WallfollowError(
+        f"the map would have {cells:,.0f} cells ({nx_cells:,.0f} x {ny_cells:,.0f} at {resolution_m:g} m), "
+        f"more than the limit of {MAX_MAP_CELLS:,}; use a coarser resolution ({hint}: --resolution, the "
+        "stage's resolution_m, or the world file's resolution) or a smaller floorplan size",
+        where,
+    )
+
+
 def _load_obstacle_pixels(bitmap: Path, where: str | None) -> BoolArray:
-    """Obstacle mask of a bitmap, image orientation (row 0 at the top)."""
+    """Obstacle mask of a bitmap, image orientation (row 0 at the top); its size is checked first."""
     try:
-        with Image.open(bitmap) as img:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", Image.DecompressionBombWarning)
+            img = Image.open(bitmap)
+        with img:
+            width_px, height_px = img.size
+            if width_px * height_px > MAX_BITMAP_PIXELS:
+                raise Image.DecompressionBombError(f"{width_px} x {height_px}")
             img.load()
             if img.mode in ("I", "I;16", "I;16B", "I;16L", "F"):
                 arr = np.asarray(img, dtype=np.float64)
@@ -194,6 +224,12 @@ def _load_obstacle_pixels(bitmap: Path, where: str | None) -> BoolArray:
                 level = np.asarray(img.convert("RGB"))[..., 0].astype(np.float64)
     except FileNotFoundError:
         raise WallfollowError(f"bitmap not found: {bitmap}", where or str(bitmap)) from None
+    except (Image.DecompressionBombError, Image.DecompressionBombWarning):
+        raise WallfollowError(
+            f"bitmap {bitmap} has more than the limit of {MAX_BITMAP_PIXELS:,} pixels; downscale it (the "
+            "floorplan's size, not its pixels, sets the map's extent)",
+            where or str(bitmap),
+        ) from None
     except (UnidentifiedImageError, OSError, ValueError, SyntaxError) as exc:
         raise WallfollowError(f"cannot read bitmap {bitmap}: {exc}", where or str(bitmap)) from None
     if level.ndim != 2 or 0 in level.shape:
@@ -208,9 +244,12 @@ def _quarter_turns(yaw_deg: float, where: str) -> int:
     return int(round(turns)) % 4
 
 
-def _rasterise(obstacle: BoolArray, size_x_m: float, size_y_m: float, resolution_m: float) -> BoolArray:
+def _rasterise(
+    obstacle: BoolArray, size_x_m: float, size_y_m: float, resolution_m: float, where: str
+) -> BoolArray:
     """Cells (row 0 = lowest y) that any obstacle pixel overlaps, for the image stretched to the size."""
     height_px, width_px = obstacle.shape
+    check_cells(size_x_m / resolution_m, size_y_m / resolution_m, resolution_m, where)
     nx = max(1, int(math.ceil(size_x_m / resolution_m - 1e-6)))
     ny = max(1, int(math.ceil(size_y_m / resolution_m - 1e-6)))
     px_per_m_x = width_px / size_x_m

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -14,6 +15,7 @@ from wallfollow.sim.robot import RobotModel, pioneer2dx, pioneer3dx
 from wallfollow.sim.worldfile import LaserModelSpec, RobotSpec, WorldSpec, load_worldfile
 
 BUILTIN_WORLDS = ("small_room", "office", "hospital")
+MAX_RESOLUTION_M = 0.25  # coarser cells cannot hold the 0.5 m wide GOOD band (nor most doorways)
 
 
 def builtin_world_path(name: str) -> Path:
@@ -57,18 +59,28 @@ class LoadedMap:
     warnings: tuple[str, ...]
 
 
+def check_resolution(resolution_m: float, where: str) -> float:
+    """A cell size [m] given to override a world file's: finite, positive, at most ``MAX_RESOLUTION_M``."""
+    if not (math.isfinite(resolution_m) and 0 < resolution_m <= MAX_RESOLUTION_M):
+        raise WallfollowError(
+            f"resolution must be in (0, {MAX_RESOLUTION_M:g}] m, got {resolution_m:g}", where
+        )
+    return resolution_m
+
+
 @functools.lru_cache(maxsize=16)
-def _load(path: Path, stage4_obstacle_return: bool, name: str) -> LoadedMap:
+def _load(path: Path, stage4_obstacle_return: bool, name: str, resolution_m: float | None) -> LoadedMap:
     spec = load_worldfile(path)
     if not spec.floorplans:
         raise WallfollowError(
             "the world has no floorplan (a model with a bitmap) to build a map from", str(path)
         )
+    res = spec.resolution_m if resolution_m is None else resolution_m
     grids = [
-        OccupancyGrid.from_bitmap(fp.bitmap, fp.size_m, fp.pose, fp.boundary, spec.resolution_m, fp.where)
+        OccupancyGrid.from_bitmap(fp.bitmap, fp.size_m, fp.pose, fp.boundary, res, fp.where)
         for fp in spec.floorplans
     ]
-    grid = OccupancyGrid.union(grids)
+    grid = OccupancyGrid.union(grids, str(path))
     if grid.occupied.all():
         raise WallfollowError("the map has no free space", str(path))
     passable = any(not fp.obstacle_return for fp in spec.floorplans)
@@ -76,17 +88,23 @@ def _load(path: Path, stage4_obstacle_return: bool, name: str) -> LoadedMap:
     return LoadedMap(name, spec, grid, collisions, spec.warnings)
 
 
-def load_map(name_or_path: str | Path, stage4_obstacle_return: bool = False) -> LoadedMap:
+def load_map(
+    name_or_path: str | Path, stage4_obstacle_return: bool = False, resolution_m: float | None = None
+) -> LoadedMap:
     """Load (and cache) a map.
 
     Args:
         name_or_path: a built-in world name or a Stage world file.
         stage4_obstacle_return: honour ``obstacle_return 0`` on floorplans as Stage 4 does (robots drive
             through walls). By default floorplans are solid, as in the Stage the paper used.
+        resolution_m: cell size [m] instead of the world file's ``resolution`` (a large floor loads at a
+            coarser one); None keeps the file's.
     """
+    if resolution_m is not None:
+        check_resolution(resolution_m, "resolution")
     path = resolve_world(name_or_path)
     name = str(name_or_path) if str(name_or_path) in BUILTIN_WORLDS else path.stem
-    return _load(path, stage4_obstacle_return, name)
+    return _load(path, stage4_obstacle_return, name, resolution_m)
 
 
 def robot_model_for(robot: RobotSpec) -> RobotModel:

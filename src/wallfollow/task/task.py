@@ -131,7 +131,7 @@ class WallFollowTasks:
 
     def __init__(self, cfg: Config, world: str, max_episode_s: float, n_robots: int = 1) -> None:
         self.cfg = cfg
-        self.map = load_map(world, cfg.stage4_obstacle_return)
+        self.map = load_map(world, cfg.stage4_obstacle_return, cfg.world_resolution_m(world))
         self.world = make_world(cfg, self.map, n_robots)
         self.n_robots = n_robots
         self.encoder = StateEncoder(cfg.encoder)

@@ -13,6 +13,7 @@ from wallfollow.run.runs import load_policy
 
 def run(args: argparse.Namespace) -> int:
     cfg, q, q_path = load_policy(args.source, args.config)
+    cfg = cfg.at_resolution(args.resolution)
     rollouts = evaluate_policy(cfg, GreedyPolicy(q), args.world, args.episodes, args.max_s, args.seed)
     episodes = [{"sim_s": r.sim_s, "distance_m": r.distance_m, "end": r.end} for r in rollouts]
     if args.json:

@@ -53,14 +53,15 @@ def _jobs(args: argparse.Namespace) -> list[runs.Job]:
     """The runs the flags ask for: resumed ones (``--resume``), else new ones, created."""
     if args.resume is not None:
         chosen = {"--config": args.config, "--set": args.set, "--seed": args.seed, "--seeds": args.seeds,
-                  "--out": args.out, "--force": args.force}  # fmt: skip
+                  "--out": args.out, "--force": args.force, "--resolution": args.resolution}  # fmt: skip
         given = [flag for flag, v in chosen.items() if v not in (None, [], False)]
         if given:
             raise WallfollowError(f"--resume continues the run's own config.toml; drop {', '.join(given)}")
         return runs.resume_jobs(args.resume)
     seed = [] if args.seed is None else [f"seed={args.seed}"]
+    resolution = [] if args.resolution is None else [f"resolution_m={args.resolution!r}"]
     cfg = apply_overrides(
-        load_config(args.config if args.config is not None else "paper"), [*args.set, *seed]
+        load_config(args.config if args.config is not None else "paper"), [*args.set, *seed, *resolution]
     )
     seeds = parse_seeds(args.seeds) if args.seeds is not None else None
     return runs.new_jobs(cfg, args.out, seeds, args.force)

@@ -11,6 +11,7 @@ from wallfollow.run.runs import load_policy
 
 def run(args: argparse.Namespace) -> int:
     cfg, q, q_path = load_policy(args.source, args.config)
+    cfg = cfg.at_resolution(args.resolution)
     world = args.world if args.world is not None else cfg.stages[-1].world
     viewer = Viewer(cfg, q, world, args.seed, args.max_s)
     if args.record is not None:

@@ -11,7 +11,7 @@ from wallfollow.sim.maps import load_map
 
 
 def run(args: argparse.Namespace) -> int:
-    loaded = load_map(args.world, stage4_obstacle_return=args.stage4_obstacle_return)
+    loaded = load_map(args.world, args.stage4_obstacle_return, args.resolution)
     info = world_info(loaded)
     if args.png is not None:
         draw_world_png(loaded, args.png)
