@@ -132,7 +132,7 @@ def test_record_direct_counts_frames(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize(
     ("blocked", "argv_extra"),
-    [(("pygame",), []), (("imageio", "imageio.v3"), ["--record", "OUT.mp4"])],
+    [(("pygame",), []), (("imageio", "imageio.v2"), ["--record", "OUT.mp4"])],
 )
 def test_missing_extra_says_what_to_install(
     blocked: tuple[str, ...],

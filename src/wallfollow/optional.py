@@ -36,8 +36,9 @@ def import_pygame(needed_by: str = "the viewer") -> ModuleType:
 
 
 def import_imageio(needed_by: str = "recording MP4") -> ModuleType:
-    """imageio's v3 API, or a WallfollowError saying how to install it."""
-    return _load("imageio.v3", "imageio", "viewer", needed_by)
+    """imageio's v2 API (its ``get_writer`` streams frames to ffmpeg), or a WallfollowError saying how to
+    install it."""
+    return _load("imageio.v2", "imageio", "viewer", needed_by)
 
 
 def import_ray(needed_by: str = "--backend ray") -> ModuleType:

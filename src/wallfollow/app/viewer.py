@@ -7,11 +7,14 @@ beams, r restart the episode from its start pose, q or escape quit. pygame and i
 
 from __future__ import annotations
 
+import contextlib
+import os
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 from numpy.typing import NDArray
-from PIL import Image
+from PIL import GifImagePlugin, Image
 
 from wallfollow.agent.policy import GreedyPolicy
 from wallfollow.app.env import RENDER_FPS, WallFollowEnv
@@ -24,6 +27,7 @@ from wallfollow.task.reward import ACTION_NAMES
 
 SPEEDS = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0)  # multiples of real time
 VIDEO_SUFFIXES = (".gif", ".mp4")
+MAX_RECORD_FRAMES = 20_000  # one recording: 83 minutes of simulated time at 4 frames a second
 
 
 class Viewer:
@@ -156,45 +160,100 @@ def run_window(viewer: Viewer, max_steps: int | None = None) -> int:
         pg.quit()
 
 
-def _write_gif(path: Path, frames: list[RGBArray], frame_ms: int) -> None:
-    """An endlessly looping GIF, exact: frames map onto the renderer's palette (Pillow; fast)."""
-    pal = palette_rgb().reshape(-1).tolist()
-    images = []
-    for f in frames:
-        idx = to_palette(f)
-        if idx is None:  # not a renderer frame: Pillow picks a palette
-            images.append(Image.fromarray(f).quantize(colors=256))
+class _GifStream:
+    """An endlessly looping GIF written one frame at a time, only the last frame held: each frame after the
+    first is the rectangle that changed, on the renderer's exact palette (Pillow's GIF encoder; fast)."""
+
+    def __init__(self, path: Path, frame_ms: int) -> None:
+        self.out: BinaryIO = open(path, "wb")  # closed by close()
+        self.frame_ms = frame_ms
+        self.palette = palette_rgb().reshape(-1).tolist()
+        self.previous: NDArray[np.uint8] | None = None
+
+    def _indexed(self, frame: RGBArray) -> NDArray[np.uint8]:
+        idx = to_palette(frame)
+        if idx is None:  # not a renderer frame: the nearest colours of the palette
+            ref = Image.new("P", (1, 1))
+            ref.putpalette(self.palette)
+            idx = np.asarray(Image.fromarray(frame).quantize(palette=ref, dither=Image.Dither.NONE))
+        return idx
+
+    def write(self, frame: RGBArray) -> None:
+        idx = self._indexed(frame)
+        im = Image.fromarray(idx, mode="P")
+        im.putpalette(self.palette)
+        if self.previous is None:
+            header, _ = GifImagePlugin.getheader(im, None, {"loop": 0, "duration": self.frame_ms})
+            chunks = [*header, *GifImagePlugin.getdata(im, (0, 0), duration=self.frame_ms)]
         else:
-            im = Image.fromarray(idx, mode="P")
-            im.putpalette(pal)
-            images.append(im)
-    images[0].save(path, save_all=True, append_images=images[1:], duration=frame_ms, loop=0, optimize=False)
+            changed = idx != self.previous
+            rows, cols = np.flatnonzero(changed.any(axis=1)), np.flatnonzero(changed.any(axis=0))
+            x0, y0, x1, y1 = (
+                (0, 0, 1, 1) if rows.size == 0 else (cols[0], rows[0], cols[-1] + 1, rows[-1] + 1)
+            )
+            part = im.crop((int(x0), int(y0), int(x1), int(y1)))
+            chunks = GifImagePlugin.getdata(part, (int(x0), int(y0)), duration=self.frame_ms, disposal=1)
+        for chunk in chunks:
+            self.out.write(chunk)
+        self.previous = idx
+
+    def close(self) -> None:
+        try:
+            self.out.write(b";")  # the GIF trailer
+        finally:
+            self.out.close()
+
+
+class _Mp4Stream:
+    """An MP4 written one frame at a time through imageio's ffmpeg writer."""
+
+    def __init__(self, path: Path, fps: float) -> None:
+        self.writer = import_imageio().get_writer(path, format="FFMPEG", fps=fps)
+
+    def write(self, frame: RGBArray) -> None:
+        self.writer.append_data(frame)
+
+    def close(self) -> None:
+        self.writer.close()
 
 
 def record(viewer: Viewer, path: Path, steps: int) -> int:
     """Write ``steps`` policy steps (plus the first frame) as a GIF or MP4, headless; returns frames.
 
-    GIFs are written with Pillow on the renderer's exact palette; MP4 needs imageio with an ffmpeg
-    backend (``imageio-ffmpeg`` or ``av``).
+    Frames are streamed to the file as they are drawn, never held, so memory does not grow with the
+    length (at most ``MAX_RECORD_FRAMES``); the file is written under a temporary name and renamed into
+    place complete. GIFs are written with Pillow on the renderer's exact palette; MP4 needs imageio with
+    an ffmpeg backend (``imageio-ffmpeg``).
     """
     suffix = path.suffix.lower()
     if suffix not in VIDEO_SUFFIXES:
         raise WallfollowError(f"--record writes {' or '.join(VIDEO_SUFFIXES)}, got {suffix or 'no suffix'}")
-    iio = import_imageio() if suffix == ".mp4" else None
-    frames = [viewer.frame()]
-    for _ in range(steps):
-        viewer.advance()
-        frames.append(viewer.frame())
-    path.parent.mkdir(parents=True, exist_ok=True)
-    frame_ms = round(1000 / viewer.fps)
-    try:
-        if iio is None:
-            _write_gif(path, frames, frame_ms)
-        else:
-            iio.imwrite(path, np.stack(frames), extension=".mp4", fps=viewer.fps)
-    except (ImportError, OSError, ValueError, RuntimeError) as exc:
-        hint = f" ({MP4_BACKEND_HINT})"
+    if steps + 1 > MAX_RECORD_FRAMES:
         raise WallfollowError(
-            f"cannot write video: {exc}{hint if suffix == '.mp4' else ''}", str(path)
-        ) from None
-    return len(frames)
+            f"--record would write {steps + 1:,} frames, more than the limit of {MAX_RECORD_FRAMES:,}; "
+            "record fewer --steps (or a shorter --max-s)"
+        )
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}{path.suffix}")  # (ffmpeg reads the suffix)
+    stream: _GifStream | _Mp4Stream | None = None
+    try:
+        stream = (
+            _GifStream(tmp, round(1000 / viewer.fps)) if suffix == ".gif" else _Mp4Stream(tmp, viewer.fps)
+        )
+        stream.write(viewer.frame())
+        for _ in range(steps):
+            viewer.advance()
+            stream.write(viewer.frame())
+        done, stream = stream, None
+        done.close()
+        os.replace(tmp, path)
+    except (ImportError, OSError, ValueError, RuntimeError) as exc:
+        cause = exc.strerror if isinstance(exc, OSError) and exc.strerror else exc
+        hint = f" ({MP4_BACKEND_HINT})" if suffix == ".mp4" and not isinstance(exc, OSError) else ""
+        raise WallfollowError(f"cannot write video: {cause}{hint}", str(path)) from None
+    finally:
+        if stream is not None:  # failed part way: close what is open before removing it
+            with contextlib.suppress(Exception):
+                stream.close()
+        tmp.unlink(missing_ok=True)
+    return steps + 1
