@@ -7,6 +7,9 @@ No learning logic lives here. ``import wallfollow`` registers ``wallfollow/WallF
 from __future__ import annotations
 
 import dataclasses
+import math
+from collections import deque
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -17,7 +20,7 @@ from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
 from wallfollow.app.render import FrameRenderer, RGBArray
-from wallfollow.config import Config, EncoderConfig, load_config
+from wallfollow.config import Config, EncoderConfig, load_config, validate
 from wallfollow.errors import WallfollowError
 from wallfollow.optional import import_pygame
 from wallfollow.sim.starts import StartSampler
@@ -26,13 +29,23 @@ from wallfollow.task.task import END_TIME, ENDS, RUNNING, WallFollowTask, WallFo
 
 OBSERVATIONS = ("state", "scan")
 RENDER_FPS = 4  # one state lasts 0.25 s: real time
+MAX_NUM_ENVS = 100_000  # robots of one vector env
+MAX_TRAIL_POINTS = 10_000  # the rendered trail keeps the last 2500 s of an episode
 _NO_CAP_S = 1e9  # the task's own cap, out of reach: the TimeLimit wrapper truncates
 
 
 def _resolve_config(
-    config: Config | str, reward_variant: str | None, encoder: EncoderConfig | None
+    config: Config | str | Path, reward_variant: str | None, encoder: EncoderConfig | None
 ) -> Config:
-    cfg = load_config(config) if isinstance(config, str) else config
+    """The env's config from its keyword arguments, each checked (errors name the argument)."""
+    if isinstance(config, str | Path):
+        cfg = load_config(config)
+    elif isinstance(config, Config):
+        cfg = config
+    else:
+        raise WallfollowError(
+            f"config must be a Config or a built-in config name / TOML path, got {type(config).__name__}"
+        )
     if reward_variant is not None:
         if reward_variant not in ("paper", "no_turn_reward"):
             raise WallfollowError(
@@ -40,8 +53,47 @@ def _resolve_config(
             )
         cfg = dataclasses.replace(cfg, reward=dataclasses.replace(cfg.reward, variant=reward_variant))
     if encoder is not None:
+        if not isinstance(encoder, EncoderConfig):
+            raise WallfollowError(f"encoder must be an EncoderConfig, got {type(encoder).__name__}")
         cfg = dataclasses.replace(cfg, encoder=encoder)
-    return cfg
+    return validate(cfg)
+
+
+def _check_world(world: str | Path | None) -> None:
+    if world is not None and not isinstance(world, str | Path):
+        raise WallfollowError(f"world must be a world name or a path, got {type(world).__name__}")
+
+
+def _check_cap_s(max_episode_s: float | None) -> None:
+    ok = max_episode_s is None or (
+        isinstance(max_episode_s, int | float | np.integer | np.floating)
+        and not isinstance(max_episode_s, bool)
+        and math.isfinite(max_episode_s)
+        and max_episode_s > 0
+    )
+    if not ok:
+        raise WallfollowError(
+            f"max_episode_s must be a finite positive number of seconds, got {max_episode_s!r}"
+        )
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, int | np.integer) and not isinstance(value, bool | np.bool_)
+
+
+def _start_pose(options: dict[str, Any] | None) -> NDArray[np.float64] | None:
+    """``options["pose"]`` as (x [m], y [m], theta [rad]), checked; None when not given."""
+    if options is None or options.get("pose") is None:
+        return None
+    try:
+        pose = np.asarray(options["pose"], dtype=np.float64)
+    except (TypeError, ValueError):
+        pose = np.zeros(0)
+    if pose.shape != (3,) or not np.isfinite(pose).all():
+        raise WallfollowError(
+            f"options['pose'] must be three finite numbers (x, y, theta), got {options['pose']!r}"
+        )
+    return pose
 
 
 def _observation_space(observation: str, cfg: Config, n_states: int) -> spaces.Space[Any]:
@@ -124,8 +176,8 @@ class WallFollowEnv(gym.Env[Any, np.int64]):
 
     def __init__(
         self,
-        config: Config | str = "paper",
-        world: str | None = None,
+        config: Config | str | Path = "paper",
+        world: str | Path | None = None,
         observation: str = "state",
         reward_variant: str | None = None,
         encoder: EncoderConfig | None = None,
@@ -137,17 +189,18 @@ class WallFollowEnv(gym.Env[Any, np.int64]):
             raise WallfollowError(
                 f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}"
             )
-        if max_episode_s is not None and not max_episode_s > 0:
-            raise WallfollowError(f"max_episode_s must be positive, got {max_episode_s}")
+        _check_cap_s(max_episode_s)
+        _check_world(world)
         self.cfg = cfg
-        self.world_name = world if world is not None else cfg.stages[0].world
-        self.task = WallFollowTask(cfg, self.world_name, max_episode_s if max_episode_s else _NO_CAP_S)
+        self.world_name = str(world) if world is not None else cfg.stages[0].world
+        self.task = WallFollowTask(cfg, self.world_name, float(max_episode_s) if max_episode_s else _NO_CAP_S)
         self.observation = observation
         self.observation_space = _observation_space(observation, cfg, self.task.encoder.n_states)
         self.action_space = spaces.Discrete(3)
         self.render_mode = render_mode
         self._capped = max_episode_s is not None
-        self._trail: list[tuple[float, float]] = []
+        self._trail: deque[tuple[float, float]] = deque(maxlen=MAX_TRAIL_POINTS)
+        self._started = False  # step() needs a reset() first
         self._last_action: int | None = None
         self._last_reward: float | None = None
         self._renderer: FrameRenderer | None = None
@@ -174,10 +227,12 @@ class WallFollowEnv(gym.Env[Any, np.int64]):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[Any, dict[str, Any]]:
         """Start an episode; ``options={"pose": (x, y, theta)}`` starts at a given pose."""
+        pose = _start_pose(options)
         super().reset(seed=seed)
-        pose = None if options is None or options.get("pose") is None else np.asarray(options["pose"], float)
         self.task.reset(self.np_random, pose)
-        self._trail = [(float(self.task.pose[0]), float(self.task.pose[1]))]
+        self._trail.clear()
+        self._trail.append((float(self.task.pose[0]), float(self.task.pose[1])))
+        self._started = True
         self._last_action, self._last_reward = None, None
         obs, info = self._obs(), self._info()
         if self.render_mode == "human":
@@ -185,9 +240,13 @@ class WallFollowEnv(gym.Env[Any, np.int64]):
         return obs, info
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        if not self._started:
+            raise WallfollowError("call reset() before step()")
+        if isinstance(action, bool | np.bool_) or not self.action_space.contains(action):
+            raise WallfollowError(
+                f"action must be an integer in Discrete(3) (0 forward, 1 left, 2 right), got {action!r}"
+            )
         a = int(action)
-        if not self.action_space.contains(a):
-            raise WallfollowError(f"action must be 0, 1 or 2, got {action!r}")
         step = self.task.step(a)
         x, y = self.task.world.poses_view[0, :2].tolist()
         self._trail.append((x, y))
@@ -280,16 +339,20 @@ class WallFollowVectorEnv(VectorEnv[Any, Any, Any]):
         max_episode_steps: int | None = None,
         render_mode: str | None = None,
     ) -> None:
-        if num_envs < 1:
-            raise WallfollowError(f"num_envs must be >= 1, got {num_envs}")
+        if not _is_int(num_envs) or not 1 <= num_envs <= MAX_NUM_ENVS:
+            raise WallfollowError(f"num_envs must be an integer in 1..{MAX_NUM_ENVS:,}, got {num_envs!r}")
         if render_mode is not None:
             raise WallfollowError("the vector env does not render; render a single WallFollowEnv")
+        if max_episode_steps is not None and (not _is_int(max_episode_steps) or max_episode_steps < 1):
+            raise WallfollowError(f"max_episode_steps must be a positive integer, got {max_episode_steps!r}")
+        _check_cap_s(max_episode_s)
+        _check_world(world)
         cfg = _resolve_config(config, reward_variant, encoder)
         if cfg.laser.noise_std_m > 0:
             raise WallfollowError("the vector env needs a noise-free laser (laser.noise_std_m = 0)")
         self.cfg = cfg
         self.num_envs = n = int(num_envs)
-        self.world_name = world if world is not None else cfg.stages[0].world
+        self.world_name = str(world) if world is not None else cfg.stages[0].world
         self.observation = observation
         # The same rules as the single env: N robots of one WallFollowTasks (its own cap out of reach).
         self.tasks = WallFollowTasks(cfg, self.world_name, _NO_CAP_S, n)
@@ -308,6 +371,7 @@ class WallFollowVectorEnv(VectorEnv[Any, Any, Any]):
         self.render_mode = None
         self._rngs = [np.random.default_rng() for _ in range(n)]
         self._needs_reset = np.zeros(n, dtype=np.bool_)
+        self._started = False  # step() needs a reset() first
 
     @property
     def states(self) -> NDArray[np.int64]:
@@ -338,6 +402,7 @@ class WallFollowVectorEnv(VectorEnv[Any, Any, Any]):
                 self._rngs[i], _ = gym.utils.seeding.np_random(s)
         self.tasks.reset(np.arange(self.num_envs, dtype=np.int64), self._rngs)
         self._needs_reset[:] = False
+        self._started = True
         return self._obs(), self._info(np.full(self.num_envs, "", dtype=object))
 
     def _info(self, ends: NDArray[Any]) -> dict[str, Any]:
@@ -347,9 +412,19 @@ class WallFollowVectorEnv(VectorEnv[Any, Any, Any]):
     def step(
         self, actions: Any
     ) -> tuple[NDArray[Any], NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_], dict[str, Any]]:
-        a = np.asarray(actions, dtype=np.int64).reshape(self.num_envs)
-        if ((a < 0) | (a > 2)).any():
-            raise WallfollowError(f"actions must be 0, 1 or 2, got {a.tolist()}")
+        if not self._started:
+            raise WallfollowError("call reset() before step()")
+        given = np.asarray(actions) if not isinstance(actions, str) else np.zeros(0)
+        if (
+            given.dtype.kind not in "iu"
+            or given.shape != (self.num_envs,)
+            or ((given < 0) | (given > 2)).any()
+        ):
+            raise WallfollowError(
+                f"actions must be {self.num_envs} integers in Discrete(3) (0 forward, 1 left, 2 right), "
+                f"got {actions!r}"
+            )
+        a = given.astype(np.int64)
         resetting = self._needs_reset.copy()
         moving = np.flatnonzero(~resetting)
         rewards = np.zeros(self.num_envs)
