@@ -206,12 +206,17 @@ def test_version(capsys: pytest.CaptureFixture[str]) -> None:
     assert __version__ in capsys.readouterr().out
 
 
-@pytest.mark.parametrize("argv", [[], ["frobnicate"], ["world"], ["bench", "--rounds", "0"]])
-def test_usage_errors_exit_2(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(argv) == 2
+@pytest.mark.parametrize("argv", [["frobnicate"], ["world"], ["bench", "--rounds", "0"], ["evaluate", "x"]])
+def test_usage_errors_exit_2_in_one_line(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
+    rc = main(argv)
     err = capsys.readouterr().err
-    assert "usage: wallfollow" in err
-    assert "Traceback" not in err
+    assert_one_line_error(rc, err, "usage: wallfollow")
+    assert err.rstrip().endswith("--help)")
+
+
+def test_no_command_prints_the_help(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main([]) == 2
+    assert "usage: wallfollow" in capsys.readouterr().err
 
 
 def test_keyboard_interrupt_exits_130(

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import tomllib
 import types
 import typing
@@ -195,8 +196,35 @@ def _check(ok: bool, key: str, message: str) -> None:
         raise WallfollowError(message, key)
 
 
+# Bounds of what is legal but meaningless beyond them (or makes a run allocate without bound).
+MAX_EPISODES = 1_000_000  # episodes of one curriculum (the paper's: 648)
+MAX_EPISODE_S = 86_400.0  # simulated time cap of one episode or probe: a day
+MAX_SPEED_MPS = 10.0  # robot.max_speed_mps (a Pioneer: 0.5); a cycle's collision sub-steps grow with it
+MAX_TURN_RATE_DEGPS = 1080.0  # robot.max_turn_rate_degps: three turns a second (a Pioneer: 90)
+MAX_LASER_RANGE_M = 1000.0
+MAX_BEAMS = 100_000
+NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._+-]{0,63}")  # one path component of safe characters
+
+
+def _range(value: float, lo: float, hi: float, key: str, open_lo: bool = False, unit: str = "") -> None:
+    """``value`` in [lo, hi] ((lo, hi] with ``open_lo``), or an error naming ``key`` and the range."""
+    ok = (lo < value if open_lo else lo <= value) and value <= hi
+    shown = f"{value:,}" if isinstance(value, int) else f"{value:g}"
+    _check(ok, key, f"must be in {'(' if open_lo else '['}{lo:g}, {hi:g}]{unit}, got {shown}")
+
+
+def _name(name: str, key: str) -> None:
+    _check(
+        NAME_PATTERN.fullmatch(name) is not None,
+        key,
+        f"must be 1-64 letters, digits, '.', '_', '+' or '-', starting with a letter or digit (it names "
+        f"folders), got {name!r}",
+    )
+
+
 def validate(cfg: Config) -> Config:
     """Raise WallfollowError naming the key of the first out-of-range value; return ``cfg``."""
+    _name(cfg.name, "name")
     _validate_agent(cfg.agent, cfg.encoder)
     _validate_episode(cfg.episode)
     _validate_encoder(cfg.encoder)
@@ -208,7 +236,11 @@ def validate(cfg: Config) -> Config:
     _check_resolution(cfg.resolution_m, "resolution_m")
     _check(len(cfg.stages) >= 1, "stages", "at least one stage")
     for i, st in enumerate(cfg.stages):
-        _validate_stage(st, f"stages.{i}")
+        _validate_stage(st, f"stages.{i}", cfg.state_s)
+    total = sum(st.episodes for st in cfg.stages)
+    _check(
+        total <= MAX_EPISODES, "stages", f"{total:,} episodes in all, more than the limit of {MAX_EPISODES:,}"
+    )
     return cfg
 
 
@@ -220,17 +252,19 @@ def _validate_agent(a: AgentConfig, enc: EncoderConfig) -> None:
         "agent.algorithm",
         "hand_written is a rule for the paper's four regions, R4 the reward region; pick another algorithm",
     )
-    _check(0 < a.alpha <= 1, "agent.alpha", f"must be in (0, 1], got {a.alpha}")
-    _check(0 <= a.gamma <= 1, "agent.gamma", f"must be in [0, 1], got {a.gamma}")
-    _check(0 <= a.lam <= 1, "agent.lam", f"must be in [0, 1], got {a.lam}")
+    _range(a.alpha, 0, 1, "agent.alpha", open_lo=True)
+    _range(a.gamma, 0, 1, "agent.gamma")
+    _range(a.lam, 0, 1, "agent.lam")
     _check(a.trace in TRACE_KINDS, "agent.trace", f"must be one of {', '.join(TRACE_KINDS)}, got {a.trace!r}")
-    _check(0 < a.epsilon_decay <= 1, "agent.epsilon_decay", f"must be in (0, 1], got {a.epsilon_decay}")
+    _range(a.epsilon_decay, 0, 1, "agent.epsilon_decay", open_lo=True)
 
 
 def _validate_episode(e: EpisodeConfig) -> None:
-    _check(e.cycle_s > 0, "episode.cycle_s", f"must be positive, got {e.cycle_s}")
-    _check(e.cycles_per_state >= 1, "episode.cycles_per_state", f"must be >= 1, got {e.cycles_per_state}")
-    _check(e.lost_wall_s > 0, "episode.lost_wall_s", f"must be positive, got {e.lost_wall_s}")
+    _range(e.cycle_s, 0.001, 1.0, "episode.cycle_s", unit=" s")  # Stage: 0.1 s by default, the paper 0.05
+    _range(e.cycles_per_state, 1, 100, "episode.cycles_per_state")
+    state_s = e.cycle_s * e.cycles_per_state
+    _check(state_s <= 5.0, "episode.cycles_per_state", f"a state of {state_s:g} s is longer than 5 s")
+    _range(e.lost_wall_s, state_s, MAX_EPISODE_S, "episode.lost_wall_s", unit=" s (at least one state)")
     _check(e.start_distance_m > 0, "episode.start_distance_m", "must be positive")
     _check(e.start_tolerance_m > 0, "episode.start_tolerance_m", "must be positive")
 
@@ -248,46 +282,58 @@ def _validate_encoder(enc: EncoderConfig) -> None:
         "encoder.reward_region",
         f"must be a region number 1..{len(b) - 1}, got {enc.reward_region}",
     )
-    _check(enc.distance_m > 0, "encoder.distance_m", f"must be positive, got {enc.distance_m}")
-    _check(0 <= enc.tolerance_m < enc.distance_m, "encoder.tolerance_m", "must be in [0, distance_m)")
+    _range(enc.distance_m, 0, MAX_LASER_RANGE_M, "encoder.distance_m", open_lo=True, unit=" m")
+    _check(
+        0 < enc.tolerance_m < enc.distance_m,
+        "encoder.tolerance_m",
+        f"must be in (0, distance_m = {enc.distance_m:g}) (else GOOD or LOW never occurs), "
+        f"got {enc.tolerance_m:g}",
+    )
 
 
 def _validate_body(cfg: Config) -> None:
-    """The reward, the actions, the robot's limits and the laser."""
+    """The reward, the robot's limits, the actions within them, and the laser reaching past the band."""
+    variant = cfg.reward.variant
+    _check(variant in ("paper", "no_turn_reward"), "reward.variant", "must be 'paper' or 'no_turn_reward'")
+    robot, act = cfg.robot, cfg.actions
+    _range(robot.max_speed_mps, 0, MAX_SPEED_MPS, "robot.max_speed_mps", open_lo=True, unit=" m/s")
+    _range(robot.max_turn_rate_degps, 0, MAX_TURN_RATE_DEGPS, "robot.max_turn_rate_degps", open_lo=True)
+    limit = " m/s (robot.max_speed_mps: faster is not a clip, it is an error)"
+    _range(act.forward_mps, 0, robot.max_speed_mps, "actions.forward_mps", open_lo=True, unit=limit)
+    _range(act.turn_mps, 0, robot.max_speed_mps, "actions.turn_mps", unit=limit)
+    turn = " deg/s (robot.max_turn_rate_degps)"
+    _range(act.turn_degps, 0, robot.max_turn_rate_degps, "actions.turn_degps", open_lo=True, unit=turn)
+    lz, enc = cfg.laser, cfg.encoder
+    _range(lz.fov_deg, 0, 360, "laser.fov_deg", open_lo=True)
+    _range(lz.beams, 1, MAX_BEAMS, "laser.beams")
+    band_top_m = enc.distance_m + enc.tolerance_m
     _check(
-        cfg.reward.variant in ("paper", "no_turn_reward"),
-        "reward.variant",
-        "must be 'paper' or 'no_turn_reward'",
+        band_top_m < lz.max_range_m <= MAX_LASER_RANGE_M,
+        "laser.max_range_m",
+        f"must reach past the GOOD band's upper edge ({band_top_m:g} m; else HIGH never occurs) and be at "
+        f"most {MAX_LASER_RANGE_M:g} m, got {lz.max_range_m:g}",
     )
-    _check(cfg.actions.forward_mps > 0, "actions.forward_mps", "must be positive")
-    _check(cfg.actions.turn_mps >= 0, "actions.turn_mps", "must be >= 0")
-    _check(cfg.actions.turn_degps > 0, "actions.turn_degps", "must be positive")
-    _check(cfg.robot.max_speed_mps > 0, "robot.max_speed_mps", "must be positive")
-    _check(cfg.robot.max_turn_rate_degps > 0, "robot.max_turn_rate_degps", "must be positive")
-    lz = cfg.laser
-    _check(0 < lz.fov_deg <= 360, "laser.fov_deg", f"must be in (0, 360], got {lz.fov_deg}")
-    _check(lz.beams >= 1, "laser.beams", f"must be >= 1, got {lz.beams}")
-    _check(lz.max_range_m > 0, "laser.max_range_m", "must be positive")
     _check(lz.noise_std_m >= 0, "laser.noise_std_m", "must be >= 0")
 
 
 def _check_resolution(resolution_m: float | None, key: str) -> None:
-    ok = resolution_m is None or 0 < resolution_m <= MAX_RESOLUTION_M
-    _check(
-        ok, key, f"must be in (0, {MAX_RESOLUTION_M:g}] m (or left out: the world file's), got {resolution_m}"
-    )
+    if resolution_m is not None:
+        _range(
+            resolution_m, 0, MAX_RESOLUTION_M, key, open_lo=True, unit=" m (or left out: the world file's)"
+        )
 
 
-def _validate_stage(st: StageConfig, key: str) -> None:
+def _validate_stage(st: StageConfig, key: str, state_s: float) -> None:
+    _name(st.name, f"{key}.name")
     _check(st.episodes >= 0, f"{key}.episodes", f"must be >= 0, got {st.episodes}")
-    _check(0 <= st.epsilon <= 1, f"{key}.epsilon", f"must be in [0, 1], got {st.epsilon}")
-    _check(st.max_episode_s > 0, f"{key}.max_episode_s", "must be positive")
+    _range(st.epsilon, 0, 1, f"{key}.epsilon")
+    _range(st.max_episode_s, state_s, MAX_EPISODE_S, f"{key}.max_episode_s", unit=" s (at least one state)")
     _check(bool(st.world), f"{key}.world", "must name a world")
     known = ", ".join(START_KINDS)
     _check(st.starts in START_KINDS, f"{key}.starts", f"must be one of {known}, got {st.starts!r}")
-    _check(st.replay_probes >= 1, f"{key}.replay_probes", f"must be >= 1, got {st.replay_probes}")
-    _check(st.replay_probe_s > 0, f"{key}.replay_probe_s", "must be positive")
-    _check(st.replay_before_s >= 0, f"{key}.replay_before_s", "must be >= 0")
+    _range(st.replay_probes, 1, 1000, f"{key}.replay_probes")
+    _range(st.replay_probe_s, state_s, MAX_EPISODE_S, f"{key}.replay_probe_s", unit=" s")
+    _range(st.replay_before_s, 0, MAX_EPISODE_S, f"{key}.replay_before_s", unit=" s")
     _check_resolution(st.resolution_m, f"{key}.resolution_m")
     try:
         resolve_world(st.world)

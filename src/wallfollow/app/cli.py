@@ -20,7 +20,7 @@ import os
 import sys
 from collections.abc import Callable
 from pathlib import Path
-from typing import TypeAlias
+from typing import NoReturn, TypeAlias
 
 from wallfollow.app.commands import EXIT_ERROR, EXIT_INTERRUPTED, EXIT_PIPE
 from wallfollow.errors import WallfollowError
@@ -122,6 +122,18 @@ def _positive_float(text: str) -> float:
     return value
 
 
+MAX_DURATION_S = 86_400.0  # an episode's time cap: a day of simulated time (config.MAX_EPISODE_S)
+
+
+def _duration_s(text: str) -> float:
+    value = _positive_float(text)
+    if value > MAX_DURATION_S:
+        raise argparse.ArgumentTypeError(
+            f"at most {MAX_DURATION_S:g} s (a day of simulated time), got {text}"
+        )
+    return value
+
+
 def _add_resolution(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--resolution",
@@ -192,7 +204,7 @@ def _add_evaluate(subparsers: Subparsers) -> None:
     p.add_argument("source", metavar="RUN_OR_NPZ", type=Path, help="a run directory or a Q snapshot .npz")
     p.add_argument("--world", required=True, metavar="NAME_OR_PATH", help="built-in world or .world file")
     p.add_argument("--episodes", type=_positive_int, default=10, help="start poses (default 10)")
-    p.add_argument("--max-s", type=_positive_float, default=120.0, help="simulated seconds cap (default 120)")
+    p.add_argument("--max-s", type=_duration_s, default=120.0, help="simulated seconds cap (default 120)")
     p.add_argument("--seed", type=int, default=0, help="evaluation seed (default 0), independent of training")
     p.add_argument("--config", default=None, help="config for a bare .npz (default: the run's, else paper)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -219,7 +231,7 @@ def _add_view(subparsers: Subparsers) -> None:
     p.add_argument("--world", default=None, metavar="NAME_OR_PATH", help="world (default: the last stage's)")
     p.add_argument("--seed", type=int, default=0, help="seed of the start poses and tie-breaks (default 0)")
     p.add_argument("--config", default=None, help="config for a bare .npz (default: the run's, else paper)")
-    p.add_argument("--max-s", type=_positive_float, default=120.0, help="episode time cap [s] (default 120)")
+    p.add_argument("--max-s", type=_duration_s, default=120.0, help="episode time cap [s] (default 120)")
     p.add_argument(
         "--record", metavar="OUT", type=Path, default=None, help="write OUT.gif or OUT.mp4, no window"
     )
@@ -267,9 +279,9 @@ def _add_reproduce(subparsers: Subparsers) -> None:
     )
     p.add_argument("--starts", type=_positive_int, default=10, help="evaluation start poses, K (default 10)")
     p.add_argument("--eval-seed", type=int, default=0, help="evaluation seed (default 0)")
-    p.add_argument("--cap-small-room", type=_positive_float, default=120.0, help="eval cap [s] (120)")
-    p.add_argument("--cap-office", type=_positive_float, default=300.0, help="eval cap [s] (300)")
-    p.add_argument("--cap-hospital", type=_positive_float, default=300.0, help="eval cap [s] (300)")
+    p.add_argument("--cap-small-room", type=_duration_s, default=120.0, help="eval cap [s] (120)")
+    p.add_argument("--cap-office", type=_duration_s, default=300.0, help="eval cap [s] (300)")
+    p.add_argument("--cap-hospital", type=_duration_s, default=300.0, help="eval cap [s] (300)")
     p.add_argument(
         "--beyond",
         nargs="?",
@@ -333,9 +345,17 @@ _SUBCOMMANDS: list[Callable[[Subparsers], None]] = [
 ]
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse's parser with a usage error in one line, as every other error: what is wrong and where
+    the help is."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_ERROR, f"wallfollow: error: {message} (usage: {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The top-level parser with every subcommand."""
-    parser = argparse.ArgumentParser(
+    parser: argparse.ArgumentParser = _Parser(
         prog="wallfollow",
         description="Hoare's Sarsa(λ) wall follower, reproduced on a fast Stage-compatible simulator.",
     )

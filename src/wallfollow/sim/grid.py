@@ -25,6 +25,7 @@ STAGE_RESOLUTION_M = 0.02  # Stage's default cell size [m]
 # floor at 0.1 m (72 million cells) loads in about a minute and 3.7 GB; 200 million took 10 GB.
 MAX_MAP_CELLS = 100_000_000
 MAX_BITMAP_PIXELS = 89_478_485  # Pillow's decompression-bomb threshold (Image.MAX_IMAGE_PIXELS)
+MAX_COARSE_RESOLUTION_M = 0.25  # the coarsest cells worth suggesting (maps.MAX_RESOLUTION_M)
 OBSTACLE_MAX_LEVEL = 127  # a pixel whose first channel is <= this is an obstacle (Stage's rule)
 _EDGE_TOLERANCE = 1e-9  # [pixels] so that a cell exactly on a pixel edge does not take in its neighbour
 
@@ -193,17 +194,24 @@ def check_cells(nx_cells: float, ny_cells: float, resolution_m: float, where: st
     cells = nx_cells * ny_cells
     if math.isfinite(cells) and cells <= MAX_MAP_CELLS:
         return
-    area_m2 = nx_cells * ny_cells * resolution_m**2
-    coarsest = (
-        math.ceil(math.sqrt(area_m2 / MAX_MAP_CELLS) * 1000) / 1000 if math.isfinite(area_m2) else math.inf
-    )
-    hint = f"at least {coarsest:g} m" if math.isfinite(coarsest) else "a coarser one"
+    area_m2 = cells * resolution_m**2
+    coarsest = math.sqrt(area_m2 / MAX_MAP_CELLS) if math.isfinite(area_m2) else math.inf
+    if coarsest <= MAX_COARSE_RESOLUTION_M:
+        fix = (
+            f"use a coarser resolution (at least {math.ceil(coarsest * 1000) / 1000:g} m: --resolution, the "
+            "stage's resolution_m, or the world file's resolution) or a smaller floorplan size"
+        )
+    else:
+        fix = f"even {MAX_COARSE_RESOLUTION_M:g} m cells are too many: is the floorplan's size in metres?"
     raise WallfollowError(
-        f"the map would have {cells:,.0f} cells ({nx_cells:,.0f} x {ny_cells:,.0f} at {resolution_m:g} m), "
-        f"more than the limit of {MAX_MAP_CELLS:,}; use a coarser resolution ({hint}: --resolution, the "
-        "stage's resolution_m, or the world file's resolution) or a smaller floorplan size",
+        f"the map would have {_count(cells)} cells ({_count(nx_cells)} x {_count(ny_cells)} at "
+        f"{resolution_m:g} m), more than the limit of {MAX_MAP_CELLS:,}; {fix}",
         where,
     )
+
+
+def _count(n: float) -> str:
+    return f"{n:,.0f}" if n < 1e15 else f"{n:.3g}"
 
 
 def _load_obstacle_pixels(bitmap: Path, where: str | None) -> BoolArray:

@@ -9,13 +9,13 @@ from importlib import resources
 from pathlib import Path
 
 from wallfollow.errors import WallfollowError
-from wallfollow.sim.grid import OccupancyGrid
+from wallfollow.sim.grid import MAX_COARSE_RESOLUTION_M, OccupancyGrid
 from wallfollow.sim.laser import LaserSpec
 from wallfollow.sim.robot import RobotModel, pioneer2dx, pioneer3dx
 from wallfollow.sim.worldfile import LaserModelSpec, RobotSpec, WorldSpec, load_worldfile
 
 BUILTIN_WORLDS = ("small_room", "office", "hospital")
-MAX_RESOLUTION_M = 0.25  # coarser cells cannot hold the 0.5 m wide GOOD band (nor most doorways)
+MAX_RESOLUTION_M = MAX_COARSE_RESOLUTION_M  # coarser cells cannot hold the 0.5 m GOOD band (nor doorways)
 
 
 def builtin_world_path(name: str) -> Path:
@@ -62,9 +62,7 @@ class LoadedMap:
 def check_resolution(resolution_m: float, where: str) -> float:
     """A cell size [m] given to override a world file's: finite, positive, at most ``MAX_RESOLUTION_M``."""
     if not (math.isfinite(resolution_m) and 0 < resolution_m <= MAX_RESOLUTION_M):
-        raise WallfollowError(
-            f"resolution must be in (0, {MAX_RESOLUTION_M:g}] m, got {resolution_m:g}", where
-        )
+        raise WallfollowError(f"must be in (0, {MAX_RESOLUTION_M:g}] m, got {resolution_m:g}", where)
     return resolution_m
 
 
@@ -85,7 +83,22 @@ def _load(path: Path, stage4_obstacle_return: bool, name: str, resolution_m: flo
         raise WallfollowError("the map has no free space", str(path))
     passable = any(not fp.obstacle_return for fp in spec.floorplans)
     collisions = not (stage4_obstacle_return and passable)
-    return LoadedMap(name, spec, grid, collisions, spec.warnings)
+    return LoadedMap(name, spec, grid, collisions, spec.warnings + _misplaced_robots(spec, grid))
+
+
+def _misplaced_robots(spec: WorldSpec, grid: OccupancyGrid) -> tuple[str, ...]:
+    """A warning for each robot placed outside the map or inside an obstacle (Stage allows both)."""
+    out = []
+    for robot in spec.robots:
+        x_m, y_m, _ = robot.pose
+        ix, iy = grid.world_to_cell(x_m, y_m)
+        inside = bool(grid.contains(ix, iy))
+        if inside and not grid.occupied[int(iy), int(ix)]:
+            continue
+        where = "outside the map" if not inside else "inside an obstacle"
+        label = robot.name or robot.type_name
+        out.append(f"{spec.path.name}: robot {label!r} at ({x_m:g}, {y_m:g}) m is {where}")
+    return tuple(out)
 
 
 def load_map(
@@ -101,7 +114,7 @@ def load_map(
             coarser one); None keeps the file's.
     """
     if resolution_m is not None:
-        check_resolution(resolution_m, "resolution")
+        check_resolution(resolution_m, "--resolution")
     path = resolve_world(name_or_path)
     name = str(name_or_path) if str(name_or_path) in BUILTIN_WORLDS else path.stem
     return _load(path, stage4_obstacle_return, name, resolution_m)
