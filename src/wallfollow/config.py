@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import tomllib
 import types
 import typing
@@ -21,9 +22,10 @@ from typing import Any
 import tomli_w
 
 from wallfollow.errors import WallfollowError
-from wallfollow.sim.maps import BUILTIN_WORLDS, resolve_world
+from wallfollow.sim.maps import BUILTIN_WORLDS, MAX_RESOLUTION_M, resolve_world
 
 BUILTIN_CONFIGS = ("paper", "robust")
+MAX_SEEDS = 100_000  # seeds one spec may name (a lockstep run takes at most 10,000 of them)
 
 
 @dataclass(frozen=True)
@@ -134,6 +136,9 @@ class StageConfig:
     replay_probes: int = 20  # greedy probe episodes that look for failures (failure_replay only)
     replay_probe_s: float = 300.0  # time cap of a probe episode [s]
     replay_before_s: float = 3.0  # a replay start is the pose this long before the failure [s]
+    resolution_m: float | None = (
+        None  # cell size of this stage's world [m]; None: the config's, else the file's
+    )
 
 
 def _default_stages() -> tuple[StageConfig, ...]:
@@ -152,6 +157,7 @@ class Config:
     snapshot_every: int = 50  # Q is saved every this many episodes (the paper: 50) and at the end
     checkpoint_every_s: float = 5.0  # wall time [s] between checkpoints (also one at every Q snapshot)
     stage4_obstacle_return: bool = False  # honour `obstacle_return 0` on floorplans, as Stage 4 does
+    resolution_m: float | None = None  # cell size of every world [m] (None: each world file's own)
     laser: LaserConfig = field(default_factory=LaserConfig)
     robot: RobotConfig = field(default_factory=RobotConfig)
     encoder: EncoderConfig = field(default_factory=EncoderConfig)
@@ -166,6 +172,21 @@ class Config:
         """Duration of one state [s]."""
         return self.episode.cycle_s * self.episode.cycles_per_state
 
+    def world_resolution_m(self, world: str) -> float | None:
+        """The cell size ``world`` is loaded at: the first stage naming it that sets one, else the config's,
+        else (None) the world file's."""
+        for st in self.stages:
+            if st.world == world and st.resolution_m is not None:
+                return st.resolution_m
+        return self.resolution_m
+
+    def at_resolution(self, resolution_m: float | None) -> Config:
+        """This config with every world loaded at ``resolution_m`` (``--resolution``); None: unchanged."""
+        if resolution_m is None:
+            return self
+        stages = tuple(dataclasses.replace(st, resolution_m=None) for st in self.stages)
+        return validate(dataclasses.replace(self, resolution_m=resolution_m, stages=stages))
+
 
 # --- validation --------------------------------------------------------------------------------------
 
@@ -175,8 +196,35 @@ def _check(ok: bool, key: str, message: str) -> None:
         raise WallfollowError(message, key)
 
 
+# Bounds of what is legal but meaningless beyond them (or makes a run allocate without bound).
+MAX_EPISODES = 1_000_000  # episodes of one curriculum (the paper's: 648)
+MAX_EPISODE_S = 86_400.0  # simulated time cap of one episode or probe: a day
+MAX_SPEED_MPS = 10.0  # robot.max_speed_mps (a Pioneer: 0.5); a cycle's collision sub-steps grow with it
+MAX_TURN_RATE_DEGPS = 1080.0  # robot.max_turn_rate_degps: three turns a second (a Pioneer: 90)
+MAX_LASER_RANGE_M = 1000.0
+MAX_BEAMS = 100_000
+NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._+-]{0,63}")  # one path component of safe characters
+
+
+def _range(value: float, lo: float, hi: float, key: str, open_lo: bool = False, unit: str = "") -> None:
+    """``value`` in [lo, hi] ((lo, hi] with ``open_lo``), or an error naming ``key`` and the range."""
+    ok = (lo < value if open_lo else lo <= value) and value <= hi
+    shown = f"{value:,}" if isinstance(value, int) else f"{value:g}"
+    _check(ok, key, f"must be in {'(' if open_lo else '['}{lo:g}, {hi:g}]{unit}, got {shown}")
+
+
+def _name(name: str, key: str) -> None:
+    _check(
+        NAME_PATTERN.fullmatch(name) is not None,
+        key,
+        f"must be 1-64 letters, digits, '.', '_', '+' or '-', starting with a letter or digit (it names "
+        f"folders), got {name!r}",
+    )
+
+
 def validate(cfg: Config) -> Config:
     """Raise WallfollowError naming the key of the first out-of-range value; return ``cfg``."""
+    _name(cfg.name, "name")
     _validate_agent(cfg.agent, cfg.encoder)
     _validate_episode(cfg.episode)
     _validate_encoder(cfg.encoder)
@@ -185,9 +233,14 @@ def validate(cfg: Config) -> Config:
     every_s = cfg.checkpoint_every_s
     _check(every_s > 0, "checkpoint_every_s", f"must be positive, got {every_s}")
     _check(cfg.seed >= 0, "seed", f"must be >= 0, got {cfg.seed}")
+    _check_resolution(cfg.resolution_m, "resolution_m")
     _check(len(cfg.stages) >= 1, "stages", "at least one stage")
     for i, st in enumerate(cfg.stages):
-        _validate_stage(st, f"stages.{i}")
+        _validate_stage(st, f"stages.{i}", cfg.state_s)
+    total = sum(st.episodes for st in cfg.stages)
+    _check(
+        total <= MAX_EPISODES, "stages", f"{total:,} episodes in all, more than the limit of {MAX_EPISODES:,}"
+    )
     return cfg
 
 
@@ -199,17 +252,19 @@ def _validate_agent(a: AgentConfig, enc: EncoderConfig) -> None:
         "agent.algorithm",
         "hand_written is a rule for the paper's four regions, R4 the reward region; pick another algorithm",
     )
-    _check(0 < a.alpha <= 1, "agent.alpha", f"must be in (0, 1], got {a.alpha}")
-    _check(0 <= a.gamma <= 1, "agent.gamma", f"must be in [0, 1], got {a.gamma}")
-    _check(0 <= a.lam <= 1, "agent.lam", f"must be in [0, 1], got {a.lam}")
+    _range(a.alpha, 0, 1, "agent.alpha", open_lo=True)
+    _range(a.gamma, 0, 1, "agent.gamma")
+    _range(a.lam, 0, 1, "agent.lam")
     _check(a.trace in TRACE_KINDS, "agent.trace", f"must be one of {', '.join(TRACE_KINDS)}, got {a.trace!r}")
-    _check(0 < a.epsilon_decay <= 1, "agent.epsilon_decay", f"must be in (0, 1], got {a.epsilon_decay}")
+    _range(a.epsilon_decay, 0, 1, "agent.epsilon_decay", open_lo=True)
 
 
 def _validate_episode(e: EpisodeConfig) -> None:
-    _check(e.cycle_s > 0, "episode.cycle_s", f"must be positive, got {e.cycle_s}")
-    _check(e.cycles_per_state >= 1, "episode.cycles_per_state", f"must be >= 1, got {e.cycles_per_state}")
-    _check(e.lost_wall_s > 0, "episode.lost_wall_s", f"must be positive, got {e.lost_wall_s}")
+    _range(e.cycle_s, 0.001, 1.0, "episode.cycle_s", unit=" s")  # Stage: 0.1 s by default, the paper 0.05
+    _range(e.cycles_per_state, 1, 100, "episode.cycles_per_state")
+    state_s = e.cycle_s * e.cycles_per_state
+    _check(state_s <= 5.0, "episode.cycles_per_state", f"a state of {state_s:g} s is longer than 5 s")
+    _range(e.lost_wall_s, state_s, MAX_EPISODE_S, "episode.lost_wall_s", unit=" s (at least one state)")
     _check(e.start_distance_m > 0, "episode.start_distance_m", "must be positive")
     _check(e.start_tolerance_m > 0, "episode.start_tolerance_m", "must be positive")
 
@@ -227,39 +282,59 @@ def _validate_encoder(enc: EncoderConfig) -> None:
         "encoder.reward_region",
         f"must be a region number 1..{len(b) - 1}, got {enc.reward_region}",
     )
-    _check(enc.distance_m > 0, "encoder.distance_m", f"must be positive, got {enc.distance_m}")
-    _check(0 <= enc.tolerance_m < enc.distance_m, "encoder.tolerance_m", "must be in [0, distance_m)")
+    _range(enc.distance_m, 0, MAX_LASER_RANGE_M, "encoder.distance_m", open_lo=True, unit=" m")
+    _check(
+        0 < enc.tolerance_m < enc.distance_m,
+        "encoder.tolerance_m",
+        f"must be in (0, distance_m = {enc.distance_m:g}) (else GOOD or LOW never occurs), "
+        f"got {enc.tolerance_m:g}",
+    )
 
 
 def _validate_body(cfg: Config) -> None:
-    """The reward, the actions, the robot's limits and the laser."""
+    """The reward, the robot's limits, the actions within them, and the laser reaching past the band."""
+    variant = cfg.reward.variant
+    _check(variant in ("paper", "no_turn_reward"), "reward.variant", "must be 'paper' or 'no_turn_reward'")
+    robot, act = cfg.robot, cfg.actions
+    _range(robot.max_speed_mps, 0, MAX_SPEED_MPS, "robot.max_speed_mps", open_lo=True, unit=" m/s")
+    _range(robot.max_turn_rate_degps, 0, MAX_TURN_RATE_DEGPS, "robot.max_turn_rate_degps", open_lo=True)
+    limit = " m/s (robot.max_speed_mps: faster is not a clip, it is an error)"
+    _range(act.forward_mps, 0, robot.max_speed_mps, "actions.forward_mps", open_lo=True, unit=limit)
+    _range(act.turn_mps, 0, robot.max_speed_mps, "actions.turn_mps", unit=limit)
+    turn = " deg/s (robot.max_turn_rate_degps)"
+    _range(act.turn_degps, 0, robot.max_turn_rate_degps, "actions.turn_degps", open_lo=True, unit=turn)
+    lz, enc = cfg.laser, cfg.encoder
+    _range(lz.fov_deg, 0, 360, "laser.fov_deg", open_lo=True)
+    _range(lz.beams, 1, MAX_BEAMS, "laser.beams")
+    band_top_m = enc.distance_m + enc.tolerance_m
     _check(
-        cfg.reward.variant in ("paper", "no_turn_reward"),
-        "reward.variant",
-        "must be 'paper' or 'no_turn_reward'",
+        band_top_m < lz.max_range_m <= MAX_LASER_RANGE_M,
+        "laser.max_range_m",
+        f"must reach past the GOOD band's upper edge ({band_top_m:g} m; else HIGH never occurs) and be at "
+        f"most {MAX_LASER_RANGE_M:g} m, got {lz.max_range_m:g}",
     )
-    _check(cfg.actions.forward_mps > 0, "actions.forward_mps", "must be positive")
-    _check(cfg.actions.turn_mps >= 0, "actions.turn_mps", "must be >= 0")
-    _check(cfg.actions.turn_degps > 0, "actions.turn_degps", "must be positive")
-    _check(cfg.robot.max_speed_mps > 0, "robot.max_speed_mps", "must be positive")
-    _check(cfg.robot.max_turn_rate_degps > 0, "robot.max_turn_rate_degps", "must be positive")
-    lz = cfg.laser
-    _check(0 < lz.fov_deg <= 360, "laser.fov_deg", f"must be in (0, 360], got {lz.fov_deg}")
-    _check(lz.beams >= 1, "laser.beams", f"must be >= 1, got {lz.beams}")
-    _check(lz.max_range_m > 0, "laser.max_range_m", "must be positive")
     _check(lz.noise_std_m >= 0, "laser.noise_std_m", "must be >= 0")
 
 
-def _validate_stage(st: StageConfig, key: str) -> None:
+def _check_resolution(resolution_m: float | None, key: str) -> None:
+    if resolution_m is not None:
+        _range(
+            resolution_m, 0, MAX_RESOLUTION_M, key, open_lo=True, unit=" m (or left out: the world file's)"
+        )
+
+
+def _validate_stage(st: StageConfig, key: str, state_s: float) -> None:
+    _name(st.name, f"{key}.name")
     _check(st.episodes >= 0, f"{key}.episodes", f"must be >= 0, got {st.episodes}")
-    _check(0 <= st.epsilon <= 1, f"{key}.epsilon", f"must be in [0, 1], got {st.epsilon}")
-    _check(st.max_episode_s > 0, f"{key}.max_episode_s", "must be positive")
+    _range(st.epsilon, 0, 1, f"{key}.epsilon")
+    _range(st.max_episode_s, state_s, MAX_EPISODE_S, f"{key}.max_episode_s", unit=" s (at least one state)")
     _check(bool(st.world), f"{key}.world", "must name a world")
     known = ", ".join(START_KINDS)
     _check(st.starts in START_KINDS, f"{key}.starts", f"must be one of {known}, got {st.starts!r}")
-    _check(st.replay_probes >= 1, f"{key}.replay_probes", f"must be >= 1, got {st.replay_probes}")
-    _check(st.replay_probe_s > 0, f"{key}.replay_probe_s", "must be positive")
-    _check(st.replay_before_s >= 0, f"{key}.replay_before_s", "must be >= 0")
+    _range(st.replay_probes, 1, 1000, f"{key}.replay_probes")
+    _range(st.replay_probe_s, state_s, MAX_EPISODE_S, f"{key}.replay_probe_s", unit=" s")
+    _range(st.replay_before_s, 0, MAX_EPISODE_S, f"{key}.replay_before_s", unit=" s")
+    _check_resolution(st.resolution_m, f"{key}.resolution_m")
     try:
         resolve_world(st.world)
     except WallfollowError as exc:
@@ -299,8 +374,9 @@ def _convert(value: Any, tp: Any, key: str) -> Any:
         if not isinstance(value, str):
             raise WallfollowError(f"must be a string, got {value!r}", key)
         return value
-    if isinstance(tp, types.UnionType):  # pragma: no cover - no optional fields yet
-        raise WallfollowError("unsupported field type", key)
+    if isinstance(tp, types.UnionType):  # an optional field: None (absent from TOML) or its type
+        kinds = [t for t in typing.get_args(tp) if t is not type(None)]
+        return None if value is None else _convert(value, kinds[0], key)
     raise WallfollowError(f"unsupported field type {tp!r}", key)  # pragma: no cover
 
 
@@ -322,12 +398,14 @@ def from_dict(data: dict[str, Any]) -> Config:
     return out
 
 
-def to_dict(cfg: Config) -> dict[str, Any]:
-    """Plain dict of every field (tuples as lists), ready for TOML."""
+def to_dict(cfg: Config, keep_none: bool = False) -> dict[str, Any]:
+    """Plain dict of every field (tuples as lists), ready for TOML: optional fields left unset (None) are
+    left out unless ``keep_none``."""
 
     def plain(v: Any) -> Any:
         if dataclasses.is_dataclass(v) and not isinstance(v, type):
-            return {f.name: plain(getattr(v, f.name)) for f in dataclasses.fields(v)}
+            fields = ((f.name, getattr(v, f.name)) for f in dataclasses.fields(v))
+            return {name: plain(x) for name, x in fields if keep_none or x is not None}
         if isinstance(v, tuple | list):
             return [plain(x) for x in v]
         return v
@@ -398,7 +476,7 @@ def _parse_value(raw: str) -> Any:
 
 def apply_overrides(cfg: Config, overrides: list[str]) -> Config:
     """Apply ``key=value`` overrides (dotted keys; list items by index: ``stages.1.world=hospital``)."""
-    data = to_dict(cfg)
+    data = to_dict(cfg, keep_none=True)
     for item in overrides:
         if "=" not in item:
             raise WallfollowError("an override must look like key=value", item)
@@ -430,15 +508,20 @@ def apply_overrides(cfg: Config, overrides: list[str]) -> Config:
 
 
 def parse_seeds(spec: str) -> list[int]:
-    """``0-99`` / ``0,3,10-19`` -> sorted distinct seeds; a bad spec names itself."""
-    seeds: set[int] = set()
+    """``0-99`` / ``0,3,10-19`` -> sorted distinct seeds (at most ``MAX_SEEDS``); a bad spec names itself."""
+    ranges = []
     try:
         for part in spec.split(","):
             lo, _, hi = part.strip().partition("-")
             first, last = int(lo), int(hi) if hi else int(lo)
             if first < 0 or last < first:
                 raise ValueError
-            seeds.update(range(first, last + 1))
+            ranges.append((first, last))
     except ValueError:
         raise WallfollowError(f"--seeds: {spec!r} is not a list of seeds like 0-99 or 0,3,10-19") from None
-    return sorted(seeds)
+    count = sum(last - first + 1 for first, last in ranges)
+    if count > MAX_SEEDS:
+        raise WallfollowError(
+            f"--seeds: {spec!r} names {count:,} seeds, more than the limit of {MAX_SEEDS:,}"
+        )
+    return sorted({seed for first, last in ranges for seed in range(first, last + 1)})

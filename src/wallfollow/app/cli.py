@@ -4,20 +4,25 @@ To add a command NAME, write ``_add_NAME(subparsers)`` here, which builds its pa
 ``_command(subparsers, "NAME", ...)``, append it to ``_SUBCOMMANDS``, and write ``app/commands/NAME.py``
 with ``run(args) -> exit code``. Only the module of the command being run is imported, by name (as
 console scripts and Gymnasium's registry do), so ``wallfollow --help`` imports nothing but this file and
-stays fast. Bad input raises ``WallfollowError``, printed here as one line with exit code 2.
+stays fast. Bad input raises ``WallfollowError``, printed here as one line with exit code 2; so is an
+``OSError`` (read-only destination, disk full, ...), naming the path and the cause, once the writer has
+removed its temporary files. A closed stdout (``wallfollow evaluate ... | head``) ends quietly.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import errno
 import importlib
 import math
+import os
 import sys
 from collections.abc import Callable
 from pathlib import Path
-from typing import TypeAlias
+from typing import NoReturn, TypeAlias
 
-from wallfollow.app.commands import EXIT_ERROR, EXIT_INTERRUPTED
+from wallfollow.app.commands import EXIT_ERROR, EXIT_INTERRUPTED, EXIT_PIPE
 from wallfollow.errors import WallfollowError
 from wallfollow.version import __version__
 
@@ -62,6 +67,7 @@ def _add_world(subparsers: Subparsers) -> None:
         action="store_true",
         help="honour 'obstacle_return 0' on floorplans as Stage 4 does (robots pass through walls)",
     )
+    _add_resolution(p)
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -119,6 +125,28 @@ def _positive_float(text: str) -> float:
     return value
 
 
+MAX_DURATION_S = 86_400.0  # an episode's time cap: a day of simulated time (config.MAX_EPISODE_S)
+
+
+def _duration_s(text: str) -> float:
+    value = _positive_float(text)
+    if value > MAX_DURATION_S:
+        raise argparse.ArgumentTypeError(
+            f"at most {MAX_DURATION_S:g} s (a day of simulated time), got {text}"
+        )
+    return value
+
+
+def _add_resolution(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--resolution",
+        type=_positive_float,
+        default=None,
+        metavar="M",
+        help="cell size [m] of the map(s) instead of the world file's (a large floor loads at, e.g., 0.1)",
+    )
+
+
 # ---------------------------------------------------------------------------------------------------------
 # train
 
@@ -153,10 +181,15 @@ def _add_train(subparsers: Subparsers) -> None:
         metavar="KEY=VALUE",
         help="override any config key, e.g. --set agent.gamma=0.9 --set stages.0.episodes=100",
     )
-    p.add_argument("--force", action="store_true", help="replace an existing run directory")
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="replace an existing run directory wallfollow made (whole, once the new one is built)",
+    )
     p.add_argument(
         "--resume", type=Path, default=None, metavar="RUN", help="continue RUN from its checkpoint.npz"
     )
+    _add_resolution(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -179,10 +212,11 @@ def _add_evaluate(subparsers: Subparsers) -> None:
         help="built-in world, .world file or map_server .yaml",
     )
     p.add_argument("--episodes", type=_positive_int, default=10, help="start poses (default 10)")
-    p.add_argument("--max-s", type=_positive_float, default=120.0, help="simulated seconds cap (default 120)")
+    p.add_argument("--max-s", type=_duration_s, default=120.0, help="simulated seconds cap (default 120)")
     p.add_argument("--seed", type=int, default=0, help="evaluation seed (default 0), independent of training")
     p.add_argument("--config", default=None, help="config for a bare .npz (default: the run's, else paper)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_resolution(p)
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -205,13 +239,14 @@ def _add_view(subparsers: Subparsers) -> None:
     p.add_argument("--world", default=None, metavar="NAME_OR_PATH", help="world (default: the last stage's)")
     p.add_argument("--seed", type=int, default=0, help="seed of the start poses and tie-breaks (default 0)")
     p.add_argument("--config", default=None, help="config for a bare .npz (default: the run's, else paper)")
-    p.add_argument("--max-s", type=_positive_float, default=120.0, help="episode time cap [s] (default 120)")
+    p.add_argument("--max-s", type=_duration_s, default=120.0, help="episode time cap [s] (default 120)")
     p.add_argument(
         "--record", metavar="OUT", type=Path, default=None, help="write OUT.gif or OUT.mp4, no window"
     )
     p.add_argument(
         "--steps", type=_positive_int, default=None, help="policy steps to record or watch (default: --max-s)"
     )
+    _add_resolution(p)
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -252,9 +287,9 @@ def _add_reproduce(subparsers: Subparsers) -> None:
     )
     p.add_argument("--starts", type=_positive_int, default=10, help="evaluation start poses, K (default 10)")
     p.add_argument("--eval-seed", type=int, default=0, help="evaluation seed (default 0)")
-    p.add_argument("--cap-small-room", type=_positive_float, default=120.0, help="eval cap [s] (120)")
-    p.add_argument("--cap-office", type=_positive_float, default=300.0, help="eval cap [s] (300)")
-    p.add_argument("--cap-hospital", type=_positive_float, default=300.0, help="eval cap [s] (300)")
+    p.add_argument("--cap-small-room", type=_duration_s, default=120.0, help="eval cap [s] (120)")
+    p.add_argument("--cap-office", type=_duration_s, default=300.0, help="eval cap [s] (300)")
+    p.add_argument("--cap-hospital", type=_duration_s, default=300.0, help="eval cap [s] (300)")
     p.add_argument(
         "--beyond",
         nargs="?",
@@ -318,9 +353,17 @@ _SUBCOMMANDS: list[Callable[[Subparsers], None]] = [
 ]
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse's parser with a usage error in one line, as every other error: what is wrong and where
+    the help is."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_ERROR, f"wallfollow: error: {message} (usage: {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The top-level parser with every subcommand."""
-    parser = argparse.ArgumentParser(
+    parser: argparse.ArgumentParser = _Parser(
         prog="wallfollow",
         description="Hoare's Sarsa(λ) wall follower, reproduced on a fast Stage-compatible simulator.",
     )
@@ -343,13 +386,54 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help(sys.stderr)
         return EXIT_ERROR
     try:
-        return handler(module)(args)
+        code = handler(module)(args)
+        if sys.stdout is not None:  # (None when started with stdout closed: print does nothing)
+            sys.stdout.flush()  # a closed pipe shows here, not at the interpreter's exit
+        return code
     except WallfollowError as exc:
-        print(f"wallfollow: error: {' '.join(str(exc).splitlines())}", file=sys.stderr)
-        return EXIT_ERROR
+        return _error(str(exc))
+    except BrokenPipeError:
+        return _stdout_closed()
+    except OSError as exc:
+        return _error(os_error_message(exc))
     except KeyboardInterrupt:
         print("wallfollow: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+
+
+def _error(message: str) -> int:
+    print(f"wallfollow: error: {' '.join(message.splitlines())}", file=sys.stderr)
+    return EXIT_ERROR
+
+
+def _stdout_closed() -> int:
+    """The reader of stdout went away: stop quietly, as Unix tools do (output to it is dropped)."""
+    with contextlib.suppress(OSError, ValueError):
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    return EXIT_PIPE
+
+
+_OS_CAUSES = {
+    errno.ENOSPC: "no space left on device; free some space and run it again (train: --resume continues)",
+    errno.EDQUOT: "disk quota exceeded; free some space and run it again (train: --resume continues)",
+    errno.EROFS: "read-only file system; write somewhere else, or remount it read-write",
+    errno.EACCES: "permission denied; write somewhere else, or change the folder's permissions",
+    errno.EPERM: "operation not permitted; write somewhere else, or change the folder's permissions",
+    errno.ENOENT: "no such file or directory",
+    errno.EISDIR: "is a directory, where a file was expected",
+    errno.ENOTDIR: "a part of the path is a file, not a directory",
+    errno.ENAMETOOLONG: "file name too long",
+    errno.EMFILE: "too many open files",
+    errno.EIO: "input/output error (a failing disk or a lost network mount?)",
+}
+
+
+def os_error_message(exc: OSError) -> str:
+    """An ``OSError`` as ``PATH: cause[; what to do]``."""
+    cause = _OS_CAUSES.get(exc.errno or -1) or (exc.strerror or str(exc)).lower()
+    where = [str(name) for name in (exc.filename, exc.filename2) if name is not None]
+    return f"{' -> '.join(where)}: {cause}" if where else cause
 
 
 if __name__ == "__main__":

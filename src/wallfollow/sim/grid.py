@@ -14,6 +14,9 @@ from scipy import ndimage
 
 from wallfollow.errors import WallfollowError
 from wallfollow.sim.raster import (
+    MAX_BITMAP_PIXELS,
+    MAX_COARSE_RESOLUTION_M,
+    MAX_MAP_CELLS,
     OBSTACLE_MAX_LEVEL,
     bitmap_cells,
     boundary_cells,
@@ -27,7 +30,14 @@ IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
 
 STAGE_RESOLUTION_M = 0.02  # Stage's default cell size [m]
-__all__ = ["OBSTACLE_MAX_LEVEL", "STAGE_RESOLUTION_M", "OccupancyGrid"]
+__all__ = [
+    "MAX_BITMAP_PIXELS",
+    "MAX_COARSE_RESOLUTION_M",
+    "MAX_MAP_CELLS",
+    "OBSTACLE_MAX_LEVEL",
+    "STAGE_RESOLUTION_M",
+    "OccupancyGrid",
+]
 
 
 @dataclass(frozen=True, eq=False)

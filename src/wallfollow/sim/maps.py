@@ -3,7 +3,9 @@ laser sees, what the robot's body hits, and what the file said."""
 
 from __future__ import annotations
 
+import dataclasses
 import functools
+import math
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -13,7 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wallfollow.errors import WallfollowError
-from wallfollow.sim.grid import OccupancyGrid
+from wallfollow.sim.grid import MAX_COARSE_RESOLUTION_M, OccupancyGrid
 from wallfollow.sim.laser import LaserSpec
 from wallfollow.sim.layers import stage_layers
 from wallfollow.sim.mapserver import is_map_server_yaml, load_map_server
@@ -22,6 +24,7 @@ from wallfollow.sim.starts import StartSampler
 from wallfollow.sim.worldfile import LaserModelSpec, RobotSpec, WorldSpec, load_worldfile
 
 BUILTIN_WORLDS = ("small_room", "office", "hospital")
+MAX_RESOLUTION_M = MAX_COARSE_RESOLUTION_M  # coarser cells cannot hold the 0.5 m GOOD band (nor doorways)
 
 BoolArray = NDArray[np.bool_]
 
@@ -98,20 +101,29 @@ class LoadedMap:
         return self._samplers[key]
 
 
-def _load_stage(path: Path, stage4_obstacle_return: bool, name: str) -> LoadedMap:
+def _load_stage(path: Path, stage4_obstacle_return: bool, name: str, resolution_m: float | None) -> LoadedMap:
     spec = load_worldfile(path)
+    if resolution_m is not None:
+        spec = dataclasses.replace(spec, resolution_m=resolution_m)
     layers = stage_layers(spec, solid_floorplans=not stage4_obstacle_return)
     if (layers.laser.occupied | layers.body.occupied).all():
         raise WallfollowError("the map has no free space", str(path))
     body = None if layers.body is layers.laser else layers.body
     collisions = bool(layers.body.occupied.any())
+    warnings = spec.warnings + _misplaced_robots(spec, layers.laser, layers.body)
     return LoadedMap(
-        name, spec, layers.laser, collisions, spec.warnings, body, spec.notes, layers.report, layers.outside
+        name, spec, layers.laser, collisions, warnings, body, spec.notes, layers.report, layers.outside
     )
 
 
-def _load_map_server(path: Path, name: str) -> LoadedMap:
+def _load_map_server(path: Path, name: str, resolution_m: float | None) -> LoadedMap:
     mapped = load_map_server(path)
+    if resolution_m is not None and not math.isclose(resolution_m, mapped.grid.resolution_m):
+        raise WallfollowError(
+            f"a map_server map keeps its image's resolution ({mapped.grid.resolution_m:g} m); "
+            "--resolution and resolution_m apply to Stage worlds",
+            str(path),
+        )
     if mapped.grid.occupied.all():
         raise WallfollowError("the map has no free space", str(path))
     spec = WorldSpec(
@@ -125,14 +137,39 @@ def _load_map_server(path: Path, name: str) -> LoadedMap:
     return LoadedMap(name, spec, mapped.grid, bool(mapped.grid.occupied.any()), (), None, mapped.notes)
 
 
+def check_resolution(resolution_m: float, where: str) -> float:
+    """A cell size [m] given to override a world file's: finite, positive, at most ``MAX_RESOLUTION_M``."""
+    if not (math.isfinite(resolution_m) and 0 < resolution_m <= MAX_RESOLUTION_M):
+        raise WallfollowError(f"must be in (0, {MAX_RESOLUTION_M:g}] m, got {resolution_m:g}", where)
+    return resolution_m
+
+
 @functools.lru_cache(maxsize=16)
-def _load(path: Path, stage4_obstacle_return: bool, name: str) -> LoadedMap:
+def _load(path: Path, stage4_obstacle_return: bool, name: str, resolution_m: float | None) -> LoadedMap:
     if is_map_server_yaml(path):
-        return _load_map_server(path, name)
-    return _load_stage(path, stage4_obstacle_return, name)
+        return _load_map_server(path, name, resolution_m)
+    return _load_stage(path, stage4_obstacle_return, name, resolution_m)
 
 
-def load_map(name_or_path: str | Path, stage4_obstacle_return: bool = False) -> LoadedMap:
+def _misplaced_robots(spec: WorldSpec, laser: OccupancyGrid, body: OccupancyGrid) -> tuple[str, ...]:
+    """A warning when the simulated robot (the world's first; the others stand as obstacles) is placed
+    outside the map or inside an obstacle (Stage allows both)."""
+    out = []
+    for robot in spec.robots[:1]:
+        x_m, y_m, _ = robot.pose
+        ix, iy = laser.world_to_cell(x_m, y_m)
+        inside = bool(laser.contains(ix, iy))
+        if inside and not (laser.occupied[int(iy), int(ix)] or body.occupied[int(iy), int(ix)]):
+            continue
+        where = "outside the map" if not inside else "inside an obstacle"
+        label = robot.name or robot.type_name
+        out.append(f"{spec.path.name}: robot {label!r} at ({x_m:g}, {y_m:g}) m is {where}")
+    return tuple(out)
+
+
+def load_map(
+    name_or_path: str | Path, stage4_obstacle_return: bool = False, resolution_m: float | None = None
+) -> LoadedMap:
     """Load (and cache) a map.
 
     Args:
@@ -140,10 +177,14 @@ def load_map(name_or_path: str | Path, stage4_obstacle_return: bool = False) -> 
         stage4_obstacle_return: honour ``obstacle_return 0`` on floorplans as Stage 4 does (robots drive
             through walls). By default floorplans are solid, as in the Stage the paper used; other models
             with ``obstacle_return 0`` let robots through either way, as in every Stage.
+        resolution_m: cell size [m] instead of the world file's ``resolution`` (a large floor loads at a
+            coarser one); None keeps the file's.
     """
+    if resolution_m is not None:
+        check_resolution(resolution_m, "--resolution")
     path = resolve_world(name_or_path)
     name = str(name_or_path) if str(name_or_path) in BUILTIN_WORLDS else path.stem
-    return _load(path, stage4_obstacle_return, name)
+    return _load(path, stage4_obstacle_return, name, resolution_m)
 
 
 def robot_model_for(robot: RobotSpec) -> RobotModel:

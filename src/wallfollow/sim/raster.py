@@ -11,6 +11,7 @@ polygon with no area (a line, a point) marks every cell it touches.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -28,16 +29,44 @@ OBSTACLE_MAX_LEVEL = 127  # a pixel whose first channel is <= this is an obstacl
 _EDGE_TOLERANCE = 1e-9  # [pixels or cells] so that a cell exactly on an edge does not take in its neighbour
 _LATTICE_SNAP = 1e-9  # [cells] a box edge this close to a cell edge is on it
 _CHUNK = 200_000  # polygons rasterised per vectorised batch
-MAX_CELLS = 64_000_000  # a map or a model larger than this many cells is refused, not allocated
+# Limits, checked before anything is allocated. A grid's distance fields take ~40 bytes a cell: a 1200 x 600 m
+# floor at 0.1 m (72 million cells) loads in about a minute and 3.7 GB; 200 million took 10 GB.
+MAX_MAP_CELLS = 100_000_000
+MAX_BITMAP_PIXELS = 89_478_485  # Pillow's decompression-bomb threshold (Image.MAX_IMAGE_PIXELS)
+MAX_COARSE_RESOLUTION_M = 0.25  # the coarsest cells worth suggesting (maps.MAX_RESOLUTION_M)
 
 
-def check_cells(nx: float, ny: float, what: str = "the map") -> None:
-    """Refuse a raster of ``nx`` x ``ny`` cells that would not fit in memory, saying what to change."""
-    if not (nx * ny <= MAX_CELLS):
-        raise WallfollowError(
-            f"{what} would be {nx:.3g} x {ny:.3g} cells, more than {MAX_CELLS:,}: use a coarser resolution "
-            "or check the sizes and poses of the world's models"
+def check_cells(
+    nx_cells: float, ny_cells: float, resolution_m: float | None = None, what: str = "the map"
+) -> None:
+    """Refuse a raster of more than ``MAX_MAP_CELLS`` cells (or a non-finite count) before allocating it,
+    saying what to change."""
+    cells = nx_cells * ny_cells
+    if math.isfinite(cells) and cells <= MAX_MAP_CELLS:
+        return
+    res = math.nan if resolution_m is None else resolution_m
+    area_m2 = cells * res**2
+    coarsest = math.sqrt(area_m2 / MAX_MAP_CELLS) if math.isfinite(area_m2) else math.inf
+    if resolution_m is None:
+        fix = "use a coarser resolution or check the sizes and poses of the models"
+    elif coarsest <= MAX_COARSE_RESOLUTION_M:
+        fix = (
+            f"use a coarser resolution (at least {math.ceil(coarsest * 1000) / 1000:g} m: --resolution, the "
+            "stage's resolution_m, or the world file's resolution) or a smaller size"
         )
+    else:
+        fix = (
+            f"even {MAX_COARSE_RESOLUTION_M:g} m cells are too many: check the sizes and poses of the models"
+        )
+    raise WallfollowError(
+        f"{what} would have {_count(cells)} cells ({_count(nx_cells)} x {_count(ny_cells)}"
+        f"{'' if resolution_m is None else f' at {resolution_m:g} m'}), more than the limit of "
+        f"{MAX_MAP_CELLS:,}; {fix}"
+    )
+
+
+def _count(n: float) -> str:
+    return f"{n:,.0f}" if n < 1e15 else f"{n:.3g}"
 
 
 @dataclass(frozen=True)
@@ -50,9 +79,15 @@ class Patch:
 
 
 def load_obstacle_pixels(bitmap: Path, where: str | None) -> BoolArray:
-    """Obstacle mask of a bitmap, image orientation (row 0 at the top)."""
+    """Obstacle mask of a bitmap, image orientation (row 0 at the top); its size is checked first."""
     try:
-        with Image.open(bitmap) as img:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", Image.DecompressionBombWarning)
+            opened = Image.open(bitmap)
+        with opened as img:
+            width_px, height_px = img.size
+            if width_px * height_px > MAX_BITMAP_PIXELS:
+                raise Image.DecompressionBombError(f"{width_px} x {height_px}")
             img.load()
             if img.mode in ("I", "I;16", "I;16B", "I;16L", "F"):
                 arr = np.asarray(img, dtype=np.float64)
@@ -61,6 +96,12 @@ def load_obstacle_pixels(bitmap: Path, where: str | None) -> BoolArray:
                 level = np.asarray(img.convert("RGB"))[..., 0].astype(np.float64)
     except FileNotFoundError:
         raise WallfollowError(f"bitmap not found: {bitmap}", where or str(bitmap)) from None
+    except (Image.DecompressionBombError, Image.DecompressionBombWarning):
+        raise WallfollowError(
+            f"bitmap {bitmap} has more than the limit of {MAX_BITMAP_PIXELS:,} pixels; downscale it (the "
+            "floorplan's size, not its pixels, sets the map's extent)",
+            where or str(bitmap),
+        ) from None
     except (UnidentifiedImageError, OSError, ValueError, SyntaxError) as exc:
         raise WallfollowError(f"cannot read bitmap {bitmap}: {exc}", where or str(bitmap)) from None
     if level.ndim != 2 or 0 in level.shape:
@@ -93,7 +134,7 @@ def aligned_bitmap(obstacle: BoolArray, box_m: tuple[float, float, float, float]
     x_left, y_bottom, width_m, height_m = box_m
     i0, off_x = lattice(x_left, res)
     j0, off_y = lattice(y_bottom, res)
-    check_cells(width_m / res, height_m / res, "a bitmap")
+    check_cells(width_m / res, height_m / res, res, "a bitmap")
     nx = max(1, int(math.ceil((off_x + width_m) / res - 1e-6)))
     ny = max(1, int(math.ceil((off_y + height_m) / res - 1e-6)))
     height_px, width_px = obstacle.shape
@@ -154,7 +195,7 @@ def polygon_cells(points_m: FloatArray, res: float) -> tuple[IntArray, IntArray]
     if not np.isfinite(pts).all():
         raise WallfollowError("a block has a non-finite point")
     extent = pts.max(axis=0) - pts.min(axis=0) + 2.0
-    check_cells(float(extent[0]), float(extent[1]), "a block")
+    check_cells(float(extent[0]), float(extent[1]), res, "a block")
     repeated = np.all(pts == np.roll(pts, -1, axis=0), axis=1)
     if repeated.all():
         pts = pts[:1]
@@ -364,7 +405,7 @@ def bitmap_cells(
         out.add_patch(aligned_bitmap(np.ascontiguousarray(turned), box, res))
         return out
     side = math.hypot(size_m[0], size_m[1]) / res
-    check_cells(side, side, "a bitmap")
+    check_cells(side, side, res, "a bitmap")
     ix, iy = convex_cells(pixel_quads(obstacle, size_m, centre_m, yaw_deg) / res)
     out.add_cells(ix, iy)
     return out

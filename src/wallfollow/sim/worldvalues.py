@@ -175,7 +175,10 @@ def size3(entity: Entity, units: Units, default: tuple[float, float, float]) -> 
     values = numbers(prop, (2, 3, 4), "[x y] or [x y z]")[:3]
     out = tuple(v * units.length_m for v in values)
     if not all(0.0 <= v <= MAX_COORDINATE_M for v in out):
-        raise WallfollowError(f"size must be >= 0 and finite, got {show(prop)}", where=prop.where)
+        raise WallfollowError(
+            f"size must be between 0 and the limit of {MAX_COORDINATE_M:g} m, got {show(prop)}",
+            where=prop.where,
+        )
     return (out[0], out[1], out[2] if len(out) == 3 else default[2])
 
 
