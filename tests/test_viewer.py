@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
 import sys
 from pathlib import Path
 from typing import Any
@@ -10,9 +12,11 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from tests.conftest import assert_one_line_error
 from wallfollow.app.cli import main
-from wallfollow.app.render import STRIP_PX
+from wallfollow.app.render import PANEL_PX
 from wallfollow.config import load_config
+from wallfollow.optional import choose_sdl_video_driver
 
 pygame = pytest.importorskip("pygame")
 from wallfollow.app.viewer import SPEEDS, Viewer, record, run_window  # noqa: E402
@@ -107,7 +111,7 @@ def test_record_writes_a_playable_gif(
     assert "13 frames" in capsys.readouterr().out
     with Image.open(out) as gif:
         assert gif.format == "GIF" and getattr(gif, "n_frames", 1) == 13
-        assert gif.size[0] == 800 and gif.size[1] > STRIP_PX
+        assert gif.size[0] == 800 and gif.size[1] > PANEL_PX
         assert gif.info.get("duration") == 250  # real time: one state per 0.25 s
         first = np.asarray(gif.convert("RGB"))
         gif.seek(12)
@@ -148,3 +152,56 @@ def test_missing_extra_says_what_to_install(
     assert main(["view", str(q_npz), "--world", "small_room", "--steps", "1", *extra]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "pip install 'wallfollow[viewer]'" in err
+
+
+def test_view_help_explains_the_keys_and_the_panel(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["view", "--help"]) == 0
+    out = capsys.readouterr().out
+    for key in ("space", "n, right", "+ / -", "b ", "r ", "q, escape"):
+        assert f"  {key}" in out, key
+    assert "L LOW" in out and "Q row" in out and "legend" in out
+
+
+def _env_without_display(**extra: str) -> dict[str, str]:
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY", "SDL_VIDEODRIVER")}
+    return {**env, **extra}
+
+
+def test_no_display_is_one_line_not_an_invisible_window_nor_sdl_noise(q_npz: Path) -> None:
+    """Without a display, `view` says so in one line (SDL would otherwise probe Wayland, print
+    'XDG_RUNTIME_DIR is invalid' and run a window nobody sees)."""
+    argv = [sys.executable, "-m", "wallfollow.app.cli", "view", str(q_npz), "--world", "small_room"]
+    proc = subprocess.run([*argv, "--steps", "2"], capture_output=True, text=True, timeout=120,
+                          env=_env_without_display())  # fmt: skip
+    assert_one_line_error(proc.returncode, proc.stderr, "DISPLAY")
+    assert "--record" in proc.stderr and "XDG_RUNTIME_DIR" not in proc.stderr
+
+
+def test_mp4_frames_need_no_resize(tmp_path: Path, q_npz: Path) -> None:
+    """Frames are a multiple of 16 px high, so imageio's ffmpeg writer neither resizes nor warns."""
+    pytest.importorskip("imageio_ffmpeg")
+    out = tmp_path / "clip.mp4"
+    argv = [sys.executable, "-m", "wallfollow.app.cli", "view", str(q_npz), "--world", "office"]
+    proc = subprocess.run([*argv, "--record", str(out), "--steps", "4"], capture_output=True, text=True,
+                          timeout=120, env=_env_without_display())  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr == ""
+    assert out.stat().st_size > 1000
+
+
+def test_sdl_video_driver_is_chosen_from_the_session(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv("SDL_VIDEODRIVER", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.setattr(sys, "platform", "linux")
+    monkeypatch.setenv("DISPLAY", ":5")
+    choose_sdl_video_driver("the viewer")
+    assert os.environ["SDL_VIDEODRIVER"] == "x11"  # X11 only: SDL need not probe for Wayland
+    monkeypatch.delenv("SDL_VIDEODRIVER")
+    monkeypatch.setenv("WAYLAND_DISPLAY", "wayland-0")
+    choose_sdl_video_driver("the viewer")
+    assert "SDL_VIDEODRIVER" not in os.environ  # a Wayland session: SDL chooses
+    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
+    monkeypatch.delenv("WAYLAND_DISPLAY")
+    monkeypatch.delenv("DISPLAY")
+    choose_sdl_video_driver("the viewer")  # the user's choice stands, display or not
+    assert os.environ["SDL_VIDEODRIVER"] == "dummy"

@@ -205,21 +205,27 @@ class WallFollowEnv(gym.Env[Any, np.int64]):
         """The frame renderer of this env's world (built on first use)."""
         if self._renderer is None:
             w = self.task.world
-            self._renderer = FrameRenderer(w.grid, w.robot.footprint, w.laser, self.task.regions)
+            self._renderer = FrameRenderer(
+                w.grid, w.robot.footprint, w.laser, self.task.regions,
+                reward_region=self.task.encoder.reward_region,
+            )  # fmt: skip
         return self._renderer
 
-    def frame(self) -> RGBArray:
-        """The current frame as an RGB array (whatever the render mode)."""
+    def frame(self, q_row: NDArray[np.float64] | None = None) -> RGBArray:
+        """The current frame as an RGB array (whatever the render mode); ``q_row``, the current state's
+        Q values of a policy, is written in the panel."""
         ranges = self.task.world.scan(np.random.default_rng(0))[0]  # noise only for the picture
-        classes = self.task.encoder.decode(self.task.state)
+        state = self.task.state
         return self.renderer.draw(
             self.task.pose,
             self._trail,
             ranges,
-            classes,
+            self.task.encoder.decode(state),
             self._last_action,
             self._last_reward,
             self.show_beams,
+            state,
+            q_row,
         )
 
     def render(self) -> RGBArray | None:
@@ -231,7 +237,10 @@ class WallFollowEnv(gym.Env[Any, np.int64]):
             return img
         pg = import_pygame("render_mode='human'")
         if self._window is None:
-            pg.display.init()  # not pg.init(): no audio
+            try:
+                pg.display.init()  # not pg.init(): no audio
+            except pg.error as exc:
+                raise WallfollowError(f"render_mode='human' cannot open a window: {exc}") from None
             self._window = pg.display.set_mode((img.shape[1], img.shape[0]))
             pg.display.set_caption(f"wallfollow: {self.world_name}")
             self._clock = pg.time.Clock()

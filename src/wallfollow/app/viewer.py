@@ -7,6 +7,7 @@ beams, r restart the episode from its start pose, q or escape quit. pygame and i
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -100,7 +101,8 @@ class Viewer:
         return True
 
     def frame(self) -> RGBArray:
-        return self.env.frame()
+        """The current frame, the panel showing the policy's Q row of the current state."""
+        return self.env.frame(self.policy.q[self.state])
 
     def caption(self) -> str:
         """One status line: time, state, last action and reward, speed."""
@@ -122,7 +124,10 @@ class Viewer:
 def run_window(viewer: Viewer, max_steps: int | None = None) -> int:
     """The live window until quit (or ``max_steps`` policy steps); returns the steps taken."""
     pg = import_pygame()
-    pg.display.init()  # not pg.init(): no audio device needed
+    try:
+        pg.display.init()  # not pg.init(): no audio device needed
+    except pg.error as exc:
+        raise WallfollowError(f"cannot open a window: {exc} (DISPLAY={os.environ.get('DISPLAY')})") from None
     pg.font.init()
     try:
         img = viewer.frame()
