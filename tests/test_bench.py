@@ -82,7 +82,12 @@ def test_bench_cli_json() -> None:
         timeout=120,
     )
     assert proc.returncode == 0, proc.stderr
-    result = json.loads(proc.stdout)
+    result = json.loads(proc.stdout)  # stdout: the JSON alone; the progress is on stderr
+    # per world its setup and 7 measurements; 2 protocols and the evaluation: compile, 1 round each; the
+    # cold compile; the learners: compile, 1 round
+    total = 2 * (1 + 7) + 3 * (1 + 1) + 1 + (1 + 1)
+    assert f"bench: {total}/{total} measurements" in proc.stderr
+    assert "learning: 10 learners, round 1/1" in proc.stderr
     factor = result.pop("learners10_realtime_factor")
     assert result.pop("learners10_robot_states_per_s") > 0 and factor > 0
     for key in LEARNING_KEYS:

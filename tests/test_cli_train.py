@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import io
 import json
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -219,11 +220,96 @@ def test_evaluate_bare_npz(trained: Path, capsys: pytest.CaptureFixture[str]) ->
 
 
 def test_evaluate_text_output(trained: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    """Without --json: a header line and one line per episode ending with how it ended."""
-    assert main(["evaluate", str(trained), "--world", "small_room", "--episodes", "2", "--max-s", "5"]) == 0
+    """Without --json: a title, a table header, one row per start ending with how it ended, a summary
+    line (time in band, stalls per 100 m, share reaching the cap) and where it was saved."""
+    argv = ["evaluate", str(trained), "--world", "office", "--episodes", "3", "--max-s", "5", "--no-save"]
+    assert main(argv) == 0
     lines = capsys.readouterr().out.splitlines()
-    assert len(lines) == 3
-    assert all(line.split()[-1] in ENDS for line in lines[1:])
+    assert len(lines) == 1 + 1 + 3 + 1
+    assert lines[1].split()[:3] == ["start", "x", "[m]"] and lines[1].split()[-2:] == ["band", "end"]
+    rows = [line.split() for line in lines[2:5]]
+    assert [int(r[0]) for r in rows] == [0, 1, 2] and all(r[-1] in ENDS for r in rows)
+    assert all(0.0 <= float(r[-2]) <= 1.0 for r in rows)  # the share of states in the band
+    summary = lines[5]
+    assert summary.startswith("time in band ") and "stalls per 100 m" in summary
+    capped = sum(r[-1] == "time" for r in rows)
+    assert f"{capped}/3 ({capped / 3:.0%}) reached the 5 s cap" in summary
+    assert not (trained / "eval" / "4-office.json").exists()  # --no-save
+
+
+def test_evaluate_saves_into_the_run_and_plot_draws_it(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """evaluate RUN writes RUN/eval/EPISODE-WORLD.json (what ran, metrics, ends) and .npz (trajectories),
+    the format reproduce writes; plot then draws the trajectories it finds there."""
+    run = tmp_path / "run"
+    assert main(_train_args(run)) == 0
+    argv = ["evaluate", str(run), "--world", "small_room", "--episodes", "2", "--max-s", "5", "--seed", "3"]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    record = json.loads((run / "eval" / "4-small_room.json").read_text(encoding="utf-8"))
+    assert f"wrote {run / 'eval' / '4-small_room.json'}" in out
+    assert {k: record[k] for k in ("q", "episode", "world", "starts", "max_s", "eval_seed")} == {
+        "q": "00004.npz", "episode": 4, "world": "small_room", "starts": 2, "max_s": 5.0, "eval_seed": 3,
+    }  # fmt: skip
+    assert len(record["ends"]) == 2 and set(record["ends"]) <= ENDS
+    for key in ("time_in_band", "stalls_per_100m", "coverage", "clean_follower", "zero_q_share"):
+        assert key in record["metrics"]
+    assert 0.0 <= record["metrics"]["coverage"] <= 1.0  # measured against the world's wall line
+    with np.load(run / "eval" / "4-small_room.npz") as data:
+        assert list(data["ends"]) == record["ends"] and data["steps"].size == 2
+        assert data["poses"].shape == (int(data["steps"].sum()) + 2, 3)
+    # --json prints what it printed before and says where it saved on stderr
+    assert main([*argv, "--json"]) == 0
+    captured = capsys.readouterr()
+    assert set(json.loads(captured.out)) == {"q", "world", "episodes"} and "wrote" in captured.err
+    assert main(["plot", str(run), "--no-evaluate"]) == 0
+    printed = capsys.readouterr().out
+    figure = run / "figures" / "trajectories-4-small_room.png"
+    assert f"wrote {figure}" in printed and "no evaluation" not in printed
+    with Image.open(figure) as im:
+        assert im.format == "PNG" and im.size[0] > 300
+
+
+def test_plot_evaluates_a_run_that_has_no_evaluation(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A run straight from train gets its trajectories too: plot evaluates the final Q in the last
+    stage's world first, keeping the files, and says so."""
+    run = tmp_path / "run"
+    assert main(_train_args(run, "--set", "stages.1.world=small_room")) == 0
+    capsys.readouterr()
+    assert main(["plot", str(run)]) == 0
+    printed = capsys.readouterr().out
+    assert "no evaluation" in printed and "small_room" in printed
+    assert (run / "eval" / "4-small_room.npz").is_file() and (run / "eval" / "4-small_room.json").is_file()
+    assert (run / "figures" / "trajectories-4-small_room.png").is_file()
+
+
+def test_evaluate_a_world_file_is_kept_under_its_stem_and_plotted(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], trained: Path
+) -> None:
+    """A world file's evaluation is named by the file's stem; the record keeps its path for plot."""
+    run = tmp_path / "run"
+    shutil.copytree(trained, run)
+    shutil.rmtree(run / "eval", ignore_errors=True)
+    world = _open_world(tmp_path)
+    assert main(["evaluate", str(run), "--world", str(world), "--episodes", "1", "--max-s", "3"]) == 0
+    record = json.loads((run / "eval" / f"4-{world.stem}.json").read_text(encoding="utf-8"))
+    assert record["world"] == world.stem and record["world_path"] == str(world.resolve())
+    assert main(["plot", str(run)]) == 0
+    assert (run / "figures" / f"trajectories-4-{world.stem}.png").is_file()
+    assert "no evaluation" not in capsys.readouterr().out
+
+
+def test_evaluate_a_bare_npz_saves_nothing(
+    tmp_path: Path, trained: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    bare = tmp_path / "q.npz"
+    shutil.copy(trained / "q" / "00004.npz", bare)
+    assert main(["evaluate", str(bare), "--world", "small_room", "--episodes", "1", "--max-s", "3"]) == 0
+    assert "not saved" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["q.npz"]
 
 
 def _npz_bytes(**arrays: np.ndarray[tuple[int, ...], np.dtype[np.generic]]) -> bytes:

@@ -192,7 +192,8 @@ def _subparsers() -> dict[str, argparse.ArgumentParser]:
 
 def test_every_command_runs_the_run_of_its_own_module() -> None:
     commands = _subparsers()
-    assert set(commands) == {"world", "bench", "train", "evaluate", "view", "plot", "reproduce", "sweep"}
+    names = {"world", "bench", "train", "evaluate", "view", "plot", "reproduce", "sweep", "list", "config"}
+    assert set(commands) == names
     for name, parser in commands.items():
         module = parser.get_default("command_module")
         assert module == f"wallfollow.app.commands.{name}"

@@ -24,7 +24,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from wallfollow.app.bench_learning import PROTOCOLS, jit_compile_cold_s, run_protocol_bench
+from wallfollow.app.bench_learning import (
+    PROTOCOLS,
+    Progress,
+    jit_compile_cold_s,
+    protocol_steps,
+    run_protocol_bench,
+)
 from wallfollow.errors import WallfollowError
 from wallfollow.sim.grid import OccupancyGrid
 from wallfollow.sim.laser import RangeRegions
@@ -178,6 +184,12 @@ def _prepare(name: str, n_poses: int, rng: np.random.Generator) -> _WorldBench:
     return bench
 
 
+def bench_steps(worlds: int, rounds: int, learning: bool = True) -> int:
+    """How often ``run_bench`` calls ``progress``: per world its setup and every measurement of every
+    round; with ``learning``, the protocol bench's steps and the cold compile."""
+    return worlds * (1 + rounds * len(METRICS)) + (protocol_steps(rounds) + 1 if learning else 0)
+
+
 def _cpu_name() -> str:
     try:
         with open("/proc/cpuinfo", encoding="utf-8") as fh:
@@ -196,6 +208,7 @@ def run_bench(
     n_poses: int = 1000,
     duration_s: float = 0.4,
     learning: bool = True,
+    progress: Progress | None = None,
 ) -> dict[str, Any]:
     """Benchmark the simulator on each world; returns ``{world: {metric: rate}, "meta": {...}}`` and, with
     ``learning``, the protocol figures of ``bench_learning`` (single numbers, top level).
@@ -207,6 +220,8 @@ def run_bench(
         n_poses: robots (poses) per batched kernel call, N.
         duration_s: wall-clock time [s] each measurement runs for in each round.
         learning: also time the protocols, evaluation and a cold compile (``bench_learning``).
+        progress: called with what was just done, after each world is set up, each measurement, each
+            protocol round and the cold compile (``bench_steps`` calls in all).
     """
     if rounds < 1:
         raise WallfollowError(f"rounds must be at least 1, got {rounds}")
@@ -214,22 +229,28 @@ def run_bench(
         raise WallfollowError(f"n_poses must be at least 1, got {n_poses}")
     t0 = time.perf_counter()
     rng = np.random.default_rng(seed)
-    benches = [_prepare(name, n_poses, rng) for name in worlds]
+    report = progress if progress is not None else (lambda _done: None)
+    benches = []
+    for name in worlds:
+        benches.append(_prepare(name, n_poses, rng))
+        report(f"{name}: set up")
     samples: dict[str, dict[str, list[float]]] = {b.name: {k: [] for k in b.measurements} for b in benches}
-    for _ in range(rounds):
+    for r in range(rounds):
         for b in benches:
             for key, work in b.measurements.items():
                 samples[b.name][key].append(_rate(work, duration_s))
+                report(f"{b.name}: {key}, round {r + 1}/{rounds}")
     result: dict[str, Any] = {
         name: {key: statistics.median(vals) for key, vals in per.items()} for name, per in samples.items()
     }
     if learning:
-        result.update(run_protocol_bench(rounds))
+        result.update(run_protocol_bench(rounds, progress=report))
         near_wall = result.get("office", {}).get("fast_states_near_wall_per_s")
         for name in PROTOCOLS:
             if near_wall:
                 result[f"train_{name}_vs_fast_near_wall"] = result[f"train_{name}_states_per_s"] / near_wall
         result["jit_compile_cold_s"] = jit_compile_cold_s()
+        report("cold compile")
     result["meta"] = {
         "rounds": rounds,
         "n_poses": n_poses,

@@ -25,7 +25,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from wallfollow.config import Config, apply_overrides, load_config
@@ -34,6 +34,7 @@ from wallfollow.run.evaluate import evaluate_many
 from wallfollow.run.train import train, train_many
 
 PROTOCOLS = ("paper", "robust")
+Progress = Callable[[str], None]  # told what was just done
 EVAL_WORLD, EVAL_STARTS, EVAL_CAP_S = "office", 10, 120.0
 
 # A short training and evaluation that needs every kernel a full one does; run in a fresh process.
@@ -50,8 +51,12 @@ print(json.dumps(time.perf_counter() - start))
 """
 
 
-def run_learning_bench(n_learners: int = 1000, rounds: int = 3, episodes: int = 3) -> dict[str, Any]:
-    """``{f"learners{N}_robot_states_per_s": ..., f"learners{N}_realtime_factor": ..., "time_s": ...}``."""
+def run_learning_bench(
+    n_learners: int = 1000, rounds: int = 3, episodes: int = 3, progress: Progress | None = None
+) -> dict[str, Any]:
+    """``{f"learners{N}_robot_states_per_s": ..., f"learners{N}_realtime_factor": ..., "time_s": ...}``;
+    ``progress`` is told when the learners are compiled and after each round (1 + ``rounds`` calls)."""
+    report = progress if progress is not None else (lambda _done: None)
     if n_learners < 1 or rounds < 1 or episodes < 1:
         raise WallfollowError(
             f"learners, rounds and episodes must be >= 1, got {n_learners}, {rounds}, {episodes}"
@@ -59,6 +64,7 @@ def run_learning_bench(n_learners: int = 1000, rounds: int = 3, episodes: int = 
     t0 = time.perf_counter()
     base = apply_overrides(load_config("paper"), [f"stages.0.episodes={episodes}", "stages.1.episodes=0"])
     train_many([base])  # compile before timing
+    report("learning: compiled")
     cfgs = [dataclasses.replace(base, seed=i) for i in range(n_learners)]
     rates, factors = [], []
     for _ in range(rounds):
@@ -67,6 +73,7 @@ def run_learning_bench(n_learners: int = 1000, rounds: int = 3, episodes: int = 
         wall_s = time.perf_counter() - start
         rates.append(sum(r.states for r in results) / wall_s)
         factors.append(sum(r.sim_s for r in results) / n_learners / wall_s)
+        report(f"learning: {n_learners} learners, round {len(rates)}/{rounds}")
     n = n_learners
     return {
         f"learners{n}_robot_states_per_s": statistics.median(rates),
@@ -77,9 +84,19 @@ def run_learning_bench(n_learners: int = 1000, rounds: int = 3, episodes: int = 
     }
 
 
-def run_protocol_bench(rounds: int = 3, configs: Sequence[Config] | None = None) -> dict[str, float]:
+def protocol_steps(rounds: int, configs: int = len(PROTOCOLS)) -> int:
+    """How often ``run_protocol_bench`` calls ``progress``: per config and for the evaluation, the
+    compile and every round."""
+    return (configs + 1) * (1 + rounds)
+
+
+def run_protocol_bench(
+    rounds: int = 3, configs: Sequence[Config] | None = None, progress: Progress | None = None
+) -> dict[str, float]:
     """One learner through each protocol, then greedy evaluation of the last one's table: ``{"train_NAME_
-    states_per_s", "train_NAME_s" for each config, "evaluate_states_per_s"}`` (medians of ``rounds``)."""
+    states_per_s", "train_NAME_s" for each config, "evaluate_states_per_s"}`` (medians of ``rounds``);
+    ``progress`` is told after each compile and round (``protocol_steps`` calls)."""
+    report = progress if progress is not None else (lambda _done: None)
     if rounds < 1:
         raise WallfollowError(f"rounds must be at least 1, got {rounds}")
     cfgs = list(configs) if configs is not None else [load_config(name) for name in PROTOCOLS]
@@ -87,22 +104,26 @@ def run_protocol_bench(rounds: int = 3, configs: Sequence[Config] | None = None)
     q = None
     for cfg in cfgs:
         q = train(cfg).q  # compile, or load the cache, before timing
+        report(f"protocol {cfg.name}: compiled")
         rates, walls = [], []
-        for _ in range(rounds):
+        for r in range(rounds):
             start = time.perf_counter()
             result = train(cfg)
             walls.append(time.perf_counter() - start)
             rates.append(result.states / walls[-1])
+            report(f"protocol {cfg.name}, round {r + 1}/{rounds}")
         out[f"train_{cfg.name}_states_per_s"] = statistics.median(rates)
         out[f"train_{cfg.name}_s"] = statistics.median(walls)
     if q is not None:
         cfg = cfgs[-1]
         evaluate_many(cfg, [q], EVAL_WORLD, EVAL_STARTS, EVAL_CAP_S)
+        report("evaluation: compiled")
         rates = []
-        for _ in range(rounds):
+        for r in range(rounds):
             start = time.perf_counter()
             (rollouts,) = evaluate_many(cfg, [q], EVAL_WORLD, EVAL_STARTS, EVAL_CAP_S)
-            rates.append(sum(r.actions.size for r in rollouts) / (time.perf_counter() - start))
+            rates.append(sum(ro.actions.size for ro in rollouts) / (time.perf_counter() - start))
+            report(f"evaluation, round {r + 1}/{rounds}")
         out["evaluate_states_per_s"] = statistics.median(rates)
     return out
 

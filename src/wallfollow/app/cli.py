@@ -1,3 +1,4 @@
+# PYTHON_ARGCOMPLETE_OK  (shell completion: README, Shell completion)
 """The ``wallfollow`` command line: it parses and dispatches; each command's work is ``app/commands/NAME.py``.
 
 To add a command NAME, write ``_add_NAME(subparsers)`` here, which builds its parser with
@@ -5,17 +6,22 @@ To add a command NAME, write ``_add_NAME(subparsers)`` here, which builds its pa
 with ``run(args) -> exit code``. Only the module of the command being run is imported, by name (as
 console scripts and Gymnasium's registry do), so ``wallfollow --help`` imports nothing but this file and
 stays fast. Bad input raises ``WallfollowError``, printed here as one line with exit code 2.
+
+Shell completion is argcomplete's: a shell asking for completions runs ``main`` with ``_ARGCOMPLETE`` set,
+and argcomplete answers from the parser (commands, flags, built-in names and files) and exits.
 """
 
 from __future__ import annotations
 
 import argparse
+import glob
 import importlib
 import math
+import os
 import sys
 from collections.abc import Callable
 from pathlib import Path
-from typing import TypeAlias
+from typing import Any, TypeAlias
 
 from wallfollow.app.commands import EXIT_ERROR, EXIT_INTERRUPTED
 from wallfollow.errors import WallfollowError
@@ -27,11 +33,33 @@ Subparsers: TypeAlias = "argparse._SubParsersAction[argparse.ArgumentParser]"
 COMMANDS_PACKAGE = "wallfollow.app.commands"
 
 
-def _command(subparsers: Subparsers, name: str, help: str, description: str) -> argparse.ArgumentParser:
+def _command(
+    subparsers: Subparsers, name: str, help: str, description: str, **kwargs: Any
+) -> argparse.ArgumentParser:
     """The parser of command ``name``, whose handler is ``run`` of ``app/commands/NAME.py``."""
-    parser = subparsers.add_parser(name, help=help, description=description)
+    parser = subparsers.add_parser(name, help=help, description=description, **kwargs)
     parser.set_defaults(command_module=f"{COMMANDS_PACKAGE}.{name}")
     return parser
+
+
+# The built-in names the shell completes (tests/test_cli_more.py checks them against the package's own).
+WORLD_NAMES = ("small_room", "office", "hospital")
+CONFIG_NAMES = ("paper", "robust")
+SWEEP_NAMES = ("algorithms", "failure_replay", "gamma_lambda", "no_turn_reward", "regions")
+
+
+def names_or_files(*names: str) -> Callable[..., list[str]]:
+    """An argcomplete completer: the built-in ``names`` and the files that start with the prefix."""
+
+    def complete(prefix: str, **_kwargs: Any) -> list[str]:
+        files = [p + ("/" if os.path.isdir(p) else "") for p in sorted(glob.glob(glob.escape(prefix) + "*"))]
+        return [n for n in names if n.startswith(prefix)] + files
+
+    return complete
+
+
+def _completes(action: argparse.Action, *names: str) -> None:
+    action.completer = names_or_files(*names)  # type: ignore[attr-defined]  # read by argcomplete
 
 
 def handler(module: str) -> Handler:
@@ -52,8 +80,11 @@ def _add_world(subparsers: Subparsers) -> None:
         description="Load a built-in world, a Stage .world file or a ROS map_server .yaml and describe the "
         "map wallfollow builds: what the laser sees, what the robot's body hits, per model kind.",
     )
-    p.add_argument(
-        "world", metavar="NAME_OR_PATH", help="built-in world name, .world file or map_server .yaml"
+    _completes(
+        p.add_argument(
+            "world", metavar="NAME_OR_PATH", help="built-in world name, .world file or map_server .yaml"
+        ),
+        *WORLD_NAMES,
     )
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     p.add_argument("--png", metavar="OUT", type=Path, help="draw the map and robots to this PNG file")
@@ -97,6 +128,7 @@ def _add_bench(subparsers: Subparsers) -> None:
     p.add_argument(
         "--learning-rounds", type=_positive_int, default=3, help="rounds of the learning bench (default 3)"
     )
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
 
 def _positive_int(text: str) -> int:
@@ -134,7 +166,10 @@ def _add_train(subparsers: Subparsers) -> None:
         "--resume continues a stopped or killed run (or every seed-N/ of a --seeds run) and ends with the "
         "same files as an uninterrupted run.",
     )
-    p.add_argument("--config", default=None, help="built-in config (paper, robust) or a TOML file")
+    _completes(
+        p.add_argument("--config", default=None, help="built-in config (paper, robust) or a TOML file"),
+        *CONFIG_NAMES,
+    )
     seeds = p.add_mutually_exclusive_group()
     seeds.add_argument("--seed", type=int, default=None, help="the run's seed (default: the config's)")
     seeds.add_argument(
@@ -169,24 +204,58 @@ def _add_evaluate(subparsers: Subparsers) -> None:
         subparsers,
         "evaluate",
         help="run a learned policy greedily from seeded start poses and report how each episode ended",
-        description="Greedy rollouts of a run's final Q (or a Q .npz) in a world, from seeded start poses.",
+        description="Greedy rollouts of a run's final Q (or a Q .npz) in a world, from seeded start poses: "
+        "a table with one row per start and a summary line (or --json). A run's snapshot is measured in "
+        "full and kept as RUN/eval/EPISODE-WORLD.json (metrics, how each rollout ended) and .npz "
+        "(trajectories, drawn by `wallfollow plot RUN`) unless --no-save.",
     )
     p.add_argument("source", metavar="RUN_OR_NPZ", type=Path, help="a run directory or a Q snapshot .npz")
-    p.add_argument(
-        "--world",
-        required=True,
-        metavar="NAME_OR_PATH",
-        help="built-in world, .world file or map_server .yaml",
+    _completes(
+        p.add_argument(
+            "--world",
+            required=True,
+            metavar="NAME_OR_PATH",
+            help="built-in world, .world file or map_server .yaml",
+        ),
+        *WORLD_NAMES,
     )
     p.add_argument("--episodes", type=_positive_int, default=10, help="start poses (default 10)")
     p.add_argument("--max-s", type=_positive_float, default=120.0, help="simulated seconds cap (default 120)")
     p.add_argument("--seed", type=int, default=0, help="evaluation seed (default 0), independent of training")
-    p.add_argument("--config", default=None, help="config for a bare .npz (default: the run's, else paper)")
+    _completes(
+        p.add_argument(
+            "--config", default=None, help="config for a bare .npz (default: the run's, else paper)"
+        ),
+        *CONFIG_NAMES,
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--no-save", action="store_true", help="write nothing into the run's eval/")
 
 
 # ---------------------------------------------------------------------------------------------------------
 # view
+
+
+VIEW_DESCRIPTION = """\
+Drive the robot greedily with a run's final Q (or a Q .npz) in a world, one episode after another.
+--record writes a GIF or MP4 of the same frames headless instead of opening a window.
+Needs the viewer extra: pip install 'wallfollow[viewer]'.
+
+keys in the window:
+  space        pause / resume
+  n, right     one step (while paused)
+  + / -        faster / slower (1/4x to 32x real time)
+  b            beams on / off
+  r            restart the episode from its start pose
+  q, escape    quit
+
+what the window shows:
+  the map, the robot (orange) with its heading, its trail (blue), the laser beams coloured by region
+  (R1 pink, R2 purple, R3 cyan, R4 green), and each region's wedge (grey bounds, the GOOD band's two
+  arcs) labelled with its class: L LOW (red), G GOOD (green), H HIGH (grey). The panel below: each
+  region's class, the state, the last step's action (lit) and reward (bar: green right, red left, length
+  reward / 10), the current state's Q row (the greedy value, the next action, lit) and a legend.
+"""
 
 
 def _add_view(subparsers: Subparsers) -> None:
@@ -194,17 +263,23 @@ def _add_view(subparsers: Subparsers) -> None:
         subparsers,
         "view",
         help="watch a learned policy live in a pygame window, or record it to a GIF / MP4",
-        description=(
-            "Drive the robot greedily with a run's final Q (or a Q .npz) in a world. Keys: space pause, "
-            "n / right single-step, + / - speed, b beams, r restart the episode, q / esc quit. "
-            "--record writes a video headless instead. "
-            "Needs the viewer extra: pip install 'wallfollow[viewer]'."
-        ),
+        description=VIEW_DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("source", metavar="RUN_OR_NPZ", type=Path, help="a run directory or a Q snapshot .npz")
-    p.add_argument("--world", default=None, metavar="NAME_OR_PATH", help="world (default: the last stage's)")
+    _completes(
+        p.add_argument(
+            "--world", default=None, metavar="NAME_OR_PATH", help="world (default: the last stage's)"
+        ),
+        *WORLD_NAMES,
+    )
     p.add_argument("--seed", type=int, default=0, help="seed of the start poses and tie-breaks (default 0)")
-    p.add_argument("--config", default=None, help="config for a bare .npz (default: the run's, else paper)")
+    _completes(
+        p.add_argument(
+            "--config", default=None, help="config for a bare .npz (default: the run's, else paper)"
+        ),
+        *CONFIG_NAMES,
+    )
     p.add_argument("--max-s", type=_positive_float, default=120.0, help="episode time cap [s] (default 120)")
     p.add_argument(
         "--record", metavar="OUT", type=Path, default=None, help="write OUT.gif or OUT.mp4, no window"
@@ -224,10 +299,12 @@ def _add_plot(subparsers: Subparsers) -> None:
         "plot",
         help="draw a run's figures: learning curve, value function per snapshot, evaluated trajectories",
         description="Write RUN/figures/*.png (or --out DIR) from a run directory's episodes.csv, q/*.npz "
-        "and eval/*.npz (written by `wallfollow reproduce`).",
+        "and eval/*.npz (written by `wallfollow evaluate` and `reproduce`). A run without eval/ is "
+        "first evaluated: its final Q greedily from 10 seeded starts in its last stage's world, 120 s cap.",
     )
     p.add_argument("run", metavar="RUN", type=Path, help="a run directory")
     p.add_argument("--out", type=Path, default=None, help="folder for the PNGs (default RUN/figures)")
+    p.add_argument("--no-evaluate", action="store_true", help="draw no trajectories for a run without eval/")
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -286,7 +363,14 @@ def _add_sweep(subparsers: Subparsers) -> None:
         "each final Q in the sweep's worlds, and write OUT/sweep.md, OUT/sweep.json and OUT/figures/: every "
         "metric as mean [95% interval] over seeds. Seeds done with the same config are not run again.",
     )
-    p.add_argument("sweep", metavar="SWEEP.toml", type=Path, help="the sweep file (see README, Sweeps)")
+    _completes(
+        p.add_argument(
+            "sweep",
+            metavar="SWEEP",
+            help="a sweep file (see README, Sweeps) or a shipped one's name (`wallfollow list sweeps`)",
+        ),
+        *SWEEP_NAMES,
+    )
     p.add_argument("--out", type=Path, default=None, help="output folder (default runs/sweeps/NAME)")
     p.add_argument(
         "--backend",
@@ -304,6 +388,46 @@ def _add_sweep(subparsers: Subparsers) -> None:
 
 
 # ---------------------------------------------------------------------------------------------------------
+# list, config
+
+
+def _add_list(subparsers: Subparsers) -> None:
+    p = _command(
+        subparsers,
+        "list",
+        help="list the built-in worlds, configs and sweep files, or the run directories under a folder",
+        description="Without KIND: the built-in worlds, configs and sweep files, one line each saying what "
+        "it is. `list runs [DIR]`: every run directory under DIR (default runs/) with its config, seed, "
+        "episodes, whether it finished, the wallfollow version that made it (from meta.json) and its "
+        "saved evaluations.",
+    )
+    p.add_argument("kind", nargs="?", choices=("worlds", "configs", "sweeps", "runs"), help="what to list")
+    p.add_argument("where", nargs="?", metavar="DIR", help="with runs: the folder to search (default runs)")
+    p.add_argument("--json", action="store_true", help="print JSON instead of text")
+
+
+def _add_config(subparsers: Subparsers) -> None:
+    p = _command(
+        subparsers,
+        "config",
+        help="print a config resolved: every default filled in, overrides applied (TOML)",
+        description="`config show NAME_OR_FILE [--set KEY=VALUE ...]` prints the config as TOML, exactly "
+        "what `train` would write as the run's config.toml: a starting point for a config file.",
+    )
+    actions = p.add_subparsers(dest="action", metavar="ACTION", required=True)
+    show = actions.add_parser("show", help="print the resolved config as TOML")
+    _completes(
+        show.add_argument(
+            "config", metavar="NAME_OR_FILE", help="built-in config (paper, robust) or a TOML file"
+        ),
+        *CONFIG_NAMES,
+    )
+    show.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE", help="override a key, as train --set"
+    )
+
+
+# ---------------------------------------------------------------------------------------------------------
 # entry point
 
 _SUBCOMMANDS: list[Callable[[Subparsers], None]] = [
@@ -315,6 +439,8 @@ _SUBCOMMANDS: list[Callable[[Subparsers], None]] = [
     _add_plot,
     _add_reproduce,
     _add_sweep,
+    _add_list,
+    _add_config,
 ]
 
 
@@ -334,6 +460,10 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit code (0 ok, 2 bad input, 130 interrupted)."""
     parser = build_parser()
+    if "_ARGCOMPLETE" in os.environ:  # a shell asking for completions: argcomplete answers and exits
+        import argcomplete
+
+        argcomplete.autocomplete(parser)
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help, --version, usage errors: argparse has printed its message

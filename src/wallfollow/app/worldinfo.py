@@ -164,6 +164,13 @@ def _draw_robots(ax: Axes, loaded: LoadedMap, arrow_m: float) -> None:
             ax.annotate(robot.name, (x_m, y_m), xytext=(4, 4), textcoords="offset points", fontsize=7)
 
 
+def _umask() -> int:
+    """The process's file-mode creation mask (read by setting it, then set back)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 def _save_png(fig: Figure, out: Path) -> None:
     """``fig`` as a PNG at ``out``, written under a temporary name and renamed into place."""
     out = out.expanduser()
@@ -173,6 +180,7 @@ def _save_png(fig: Figure, out: Path) -> None:
     except OSError as exc:
         raise WallfollowError(f"cannot write the PNG: {exc.strerror or exc}", str(out)) from None
     try:
+        os.fchmod(fd, 0o666 & ~_umask())  # mkstemp's 0600 -> what open() would give, e.g. 0644
         with os.fdopen(fd, "wb") as fh:
             fig.savefig(fh, format="png")
         os.replace(tmp_name, out)

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import math
 from collections.abc import Sequence
 from pathlib import Path
@@ -23,6 +22,7 @@ from numpy.typing import NDArray
 
 from wallfollow.experiments.stats import bounds_of, mean_band
 from wallfollow.run.evaluate import load_trajectories
+from wallfollow.run.evaluations import saved_evaluations
 from wallfollow.run.rundir import RunDir, atomic_write_bytes, load_q
 from wallfollow.sim.maps import load_map
 
@@ -223,26 +223,14 @@ def plot_run(run_path: Path, out_dir: Path | None = None) -> list[Path]:
         chosen = pick_snapshots([e for e, _ in snaps])
         loaded = [(e, *load_q(p)) for e, p in snaps if e in chosen]
         written.append(plot_value_function(loaded, out_dir / "value_function.png", run.path.name))
-    for npz in sorted((run.path / "eval").glob("*.npz")):
-        snapshot, _, world = npz.stem.partition("-")
-        grid = load_map(_evaluated_world(npz, world)).grid
-        title = f"{run.path.name}: greedy after {snapshot} episodes in {world}"
+    for ev in saved_evaluations(run):  # written by `wallfollow evaluate` and `reproduce`
+        grid = load_map(ev.world).grid
+        title = f"{run.path.name}: greedy after {ev.episode} episodes in {ev.label}"
         written.append(
-            plot_trajectories(grid.occupied, grid.bounds_m, load_trajectories(npz),
-                              out_dir / f"trajectories-{npz.stem}.png", title)
+            plot_trajectories(grid.occupied, grid.bounds_m, load_trajectories(ev.npz_path),
+                              out_dir / f"trajectories-{ev.npz_path.stem}.png", title)
         )  # fmt: skip
     return written
-
-
-def _evaluated_world(npz: Path, label: str) -> str:
-    """The world an ``eval/*.npz`` was made in: its ``.json``'s ``world_path`` (a sweep's world file),
-    else the built-in world its name says."""
-    try:
-        record = json.loads(npz.with_suffix(".json").read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return label
-    path = record.get("world_path") if isinstance(record, dict) else None
-    return path if isinstance(path, str) else label
 
 
 def pick_snapshots(episodes: Sequence[int], n: int = 4) -> list[int]:

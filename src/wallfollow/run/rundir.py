@@ -7,6 +7,7 @@ runs/NAME/
   episodes.csv    one row per episode
   q/EPISODE.npz   Q and visit counts every `snapshot_every` episodes and at the end (no pickle)
   checkpoint.npz  everything needed to resume bit-identically (see ``checkpoint.py``)
+  eval/           greedy evaluations: EPISODE-WORLD.json and .npz (see ``evaluations.py``)
 ```
 A new run directory appears complete or not at all: it is built under a temporary sibling name with its
 config and metadata, then renamed into place.

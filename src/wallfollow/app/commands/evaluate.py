@@ -1,24 +1,64 @@
-"""``wallfollow evaluate``: greedy rollouts of a run's final Q (or a Q ``.npz``) from seeded start poses."""
+"""``wallfollow evaluate``: greedy rollouts of a run's final Q (or a Q ``.npz``) from seeded start poses,
+kept in the run's ``eval/`` (unless ``--no-save``) and printed as a table or JSON."""
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
+import sys
+from typing import Any
 
-from wallfollow.agent.policy import GreedyPolicy
 from wallfollow.app.commands import EXIT_OK
-from wallfollow.run.evaluate import evaluate_policy
+from wallfollow.run.evaluations import EvaluationResult, evaluate_q
 from wallfollow.run.runs import load_policy
+from wallfollow.task.task import END_STALL, END_TIME
 
 
 def run(args: argparse.Namespace) -> int:
     cfg, q, q_path = load_policy(args.source, args.config)
-    rollouts = evaluate_policy(cfg, GreedyPolicy(q), args.world, args.episodes, args.max_s, args.seed)
-    episodes = [{"sim_s": r.sim_s, "distance_m": r.distance_m, "end": r.end} for r in rollouts]
+    result = evaluate_q(
+        cfg, q, q_path, args.world, args.episodes, args.max_s, args.seed, save=not args.no_save
+    )
+    episodes = [{"sim_s": r.sim_s, "distance_m": r.distance_m, "end": r.end} for r in result.rollouts]
     if args.json:
         print(json.dumps({"q": str(q_path), "world": args.world, "episodes": episodes}, indent=2))
     else:
-        print(f"{q_path} in {args.world}, {len(episodes)} greedy episodes of at most {args.max_s:g} s")
-        for i, e in enumerate(episodes):
-            print(f"  {i:3d}  {e['sim_s']:7.2f} s  {e['distance_m']:7.2f} m  {e['end']}")
+        print(
+            f"{q_path} in {args.world}: {len(episodes)} greedy episodes of at most {args.max_s:g} s "
+            f"(evaluation seed {args.seed})"
+        )
+        print(format_table(result, args.max_s))
+    if result.written:
+        where = ", ".join(str(p) for p in result.written)
+        print(f"wrote {where}", file=sys.stderr if args.json else sys.stdout)
+    elif not args.no_save:
+        print(f"not saved: {q_path} is not a snapshot in a run directory's q/", file=sys.stderr)
     return EXIT_OK
+
+
+HEADER = ("start", "x [m]", "y [m]", "θ [°]", "time [s]", "distance [m]", "in band", "end")
+
+
+def format_table(result: EvaluationResult, max_s: float) -> str:
+    """A header, one row per start (its pose, time, distance, share of states in the band, end) and a
+    summary line: time in band, stalls per 100 m, and how many ran to the time cap."""
+    rows: list[tuple[Any, ...]] = []
+    for i, r in enumerate(result.rollouts):
+        x, y, theta = (float(v) for v in r.poses[0])
+        in_band = float(r.reward_region_good.mean()) if r.reward_region_good.size else 0.0
+        rows.append((i, f"{x:.2f}", f"{y:.2f}", f"{math.degrees(theta):.0f}", f"{r.sim_s:.2f}",
+                     f"{r.distance_m:.2f}", f"{in_band:.2f}", r.end))  # fmt: skip
+    widths = [max(len(str(c)) for c in col) for col in zip(HEADER, *rows, strict=True)]
+    lines = ["  ".join(f"{c!s:>{w}}" for c, w in zip(HEADER, widths, strict=True))]
+    lines += ["  ".join(f"{c!s:>{w}}" for c, w in zip(row, widths, strict=True)) for row in rows]
+    n = len(result.rollouts)
+    capped = sum(r.end == END_TIME for r in result.rollouts)
+    stalls = sum(r.end == END_STALL for r in result.rollouts)
+    m = result.metrics
+    lines.append(
+        f"time in band {m['time_in_band']:.2f}, {m['stalls_per_100m']:.2f} stalls per 100 m "
+        f"({stalls} {'stall' if stalls == 1 else 'stalls'}), {capped}/{n} "
+        f"({capped / max(n, 1):.0%}) reached the {max_s:g} s cap"
+    )
+    return "\n".join(lines)
