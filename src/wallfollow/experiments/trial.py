@@ -10,7 +10,6 @@ pool or a Ray worker (``runner.py``).
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -22,9 +21,10 @@ from numpy.typing import NDArray
 from wallfollow.config import Config
 from wallfollow.errors import WallfollowError
 from wallfollow.run import meta as run_meta
-from wallfollow.run.evaluate import Rollout, evaluate_many, save_rollouts
-from wallfollow.run.metrics import evaluation_metrics, hospital_doors, json_safe, wall_line_points
-from wallfollow.run.rundir import RunDir, atomic_write_text
+from wallfollow.run.evaluate import Rollout, evaluate_many
+from wallfollow.run.evaluations import Evaluation, save_evaluation
+from wallfollow.run.metrics import evaluation_metrics, hospital_doors, wall_line_points
+from wallfollow.run.rundir import RunDir
 from wallfollow.run.train import EpisodeLog, TrainResult, train_many
 from wallfollow.sim.maps import load_map
 
@@ -129,15 +129,10 @@ def evaluate_points(
 
 def write_evaluation(run: RunDir, point: EvalPoint, rollouts: list[Rollout], metrics: dict[str, Any]) -> None:
     """``eval/EPISODE-WORLD.json`` (what was evaluated, the metrics, how each rollout ended) and ``.npz``
-    (the trajectories) in ``run``."""
-    record: dict[str, Any] = {"q": run.q_path(point.episode).name, "episode": point.episode,
-                              "world": point.label}  # fmt: skip
-    if point.world != point.label:
-        record["world_path"] = point.world
-    record.update({"starts": point.starts, "max_s": point.cap_s, "eval_seed": point.eval_seed,
-                   "metrics": json_safe(metrics), "ends": [r.end for r in rollouts]})  # fmt: skip
-    atomic_write_text(run.path / "eval" / f"{point.key}.json", json.dumps(record, indent=2) + "\n")
-    save_rollouts(run.path / "eval" / f"{point.key}.npz", rollouts)
+    (the trajectories) in ``run``, in the one format ``run/evaluations.py`` writes (``wallfollow evaluate``
+    too) and ``wallfollow plot`` reads."""
+    ev = Evaluation(point.episode, point.label, point.world, point.starts, point.cap_s, point.eval_seed)
+    save_evaluation(run, ev, rollouts, metrics)
 
 
 def _snapshot(result: TrainResult, episode: int, run: RunDir) -> NDArray[np.float64]:

@@ -20,8 +20,7 @@ from wallfollow.agent.policy import GreedyPolicy
 from wallfollow.config import Config
 from wallfollow.run.evaluate import Rollout, evaluate_policy, save_rollouts
 from wallfollow.run.metrics import (
-    clean_follower,
-    extra_metrics,
+    evaluation_metrics,
     hospital_doors,
     json_safe,
     rollout_metrics,
@@ -36,20 +35,21 @@ class Evaluation:
     """What one greedy evaluation ran: a Q snapshot in a world from seeded start poses."""
 
     episode: int  # the Q snapshot (q/EPISODE.npz)
-    world: str  # a built-in name or a world file's path
+    label: str  # the world's name in file names (``world_label``; a sweep may choose its own)
+    world: str  # a built-in name or a world file's path (absolute, so that plot finds it from anywhere)
     starts: int  # rollouts, one from each seeded start pose
     max_s: float  # time cap of each rollout [s]
     eval_seed: int  # seed of the start poses and tie-breaks
 
     @property
-    def label(self) -> str:
-        """The world's name in file names: a built-in name, or the world file's stem."""
-        return self.world if self.world in BUILTIN_WORLDS else Path(self.world).stem
-
-    @property
     def key(self) -> str:
         """``EPISODE-WORLD``, the file stem in ``eval/``."""
         return f"{self.episode}-{self.label}"
+
+
+def world_label(world: str) -> str:
+    """A world's name in file names: a built-in name, or the world file's stem."""
+    return world if world in BUILTIN_WORLDS else Path(world).stem
 
 
 def snapshot_of(q_path: Path) -> tuple[RunDir, int] | None:
@@ -62,24 +62,20 @@ def snapshot_of(q_path: Path) -> tuple[RunDir, int] | None:
 
 
 def measure(cfg: Config, world: str, rollouts: list[Rollout], q: NDArray[np.float64]) -> dict[str, Any]:
-    """Every metric of one evaluation: the rollout metrics against the world's wall-following line,
-    the built-in worlds' own measures (office's rooms and hallway, hospital's doors) and the learning
-    criterion ``clean_follower``."""
+    """Every metric of one evaluation (``metrics.evaluation_metrics``), against the wall-following line
+    of ``world`` at the config's distance, with hospital's doors."""
     grid = load_map(world).grid
     line = wall_line_points(grid.occupied, grid.resolution_m, grid.origin_m, cfg.encoder.distance_m)
-    metrics: dict[str, Any] = dict(rollout_metrics(rollouts, q, line))
-    metrics.update(extra_metrics(world, rollouts, hospital_doors() if world == "hospital" else None))
-    metrics["clean_follower"] = clean_follower(rollouts)
-    return metrics
+    return evaluation_metrics(world, rollouts, q, line, hospital_doors())
 
 
-def write_evaluation(
+def save_evaluation(
     run: RunDir, ev: Evaluation, rollouts: list[Rollout], metrics: dict[str, Any]
 ) -> tuple[Path, Path]:
     """``eval/KEY.json`` and ``eval/KEY.npz`` of ``ev`` in ``run``, each written atomically; their paths."""
     record: dict[str, Any] = {"q": run.q_path(ev.episode).name, "episode": ev.episode, "world": ev.label}
     if ev.world != ev.label:
-        record["world_path"] = str(Path(ev.world).resolve())
+        record["world_path"] = ev.world
     record.update({"starts": ev.starts, "max_s": ev.max_s, "eval_seed": ev.eval_seed,
                    "metrics": json_safe(metrics), "ends": [r.end for r in rollouts]})  # fmt: skip
     json_path, npz_path = (run.path / "eval" / f"{ev.key}{suffix}" for suffix in (".json", ".npz"))
@@ -144,5 +140,6 @@ def evaluate_q(
         return EvaluationResult(rollouts, dict(rollout_metrics(rollouts, q)), ())
     run, episode = found
     metrics = measure(cfg, world, rollouts, q)
-    ev = Evaluation(episode, world, starts, max_s, eval_seed)
-    return EvaluationResult(rollouts, metrics, write_evaluation(run, ev, rollouts, metrics))
+    where = world if world in BUILTIN_WORLDS else str(Path(world).resolve())  # found again from anywhere
+    ev = Evaluation(episode, world_label(world), where, starts, max_s, eval_seed)
+    return EvaluationResult(rollouts, metrics, save_evaluation(run, ev, rollouts, metrics))
