@@ -2,16 +2,21 @@
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from wallfollow.app.cli import main
 from wallfollow.experiments.plots import (
+    counted,
+    learning_curves_figure,
     plot_learning_curves,
     plot_trajectories,
     plot_value_function,
     state_grid,
+    trajectories_figure,
 )
 from wallfollow.run.rundir import RunDir
 from wallfollow.sim.maps import load_map
@@ -58,3 +63,63 @@ def test_plot_subcommand_on_a_tiny_run(tmp_path: Path) -> None:
     assert is_png(run / "figures" / "learning_curve.png")
     assert is_png(run / "figures" / "value_function.png")
     assert main(["plot", str(tmp_path)]) == 2  # not a run directory
+
+
+def _extent(artist: Any, renderer: Any) -> Any:
+    return artist.get_window_extent(renderer)
+
+
+def _drawn(fig: Any) -> Any:
+    """The renderer of ``fig`` drawn on an Agg canvas, so that its artists have their extents."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    return canvas.get_renderer()
+
+
+def _episodes(run: RunDir, sim_s: float, n: int = 30, stage_at: int = 21) -> Path:
+    rows = [{"stage": "small_room" if e < stage_at else "office", "episode": e, "start_x_m": 0.0,
+             "start_y_m": 0.0, "start_theta_rad": 0.0, "steps": 4, "sim_s": sim_s, "return": -float(e),
+             "distance_m": 1.0, "end": "stall", "epsilon": 0.1} for e in range(1, n + 1)]  # fmt: skip
+    run.write_episodes(rows)
+    return run.episodes_path
+
+
+def test_learning_curve_labels_hide_no_data_and_say_one_run_rightly(tmp_path: Path) -> None:
+    """The stage names sit above the plot and the legends beside it: none of them overlaps a plotting
+    area. The band (bounded at 0 s) needs two runs; one run is called one run."""
+    files = [_episodes(RunDir(tmp_path / f"r{i}"), sim_s) for i, sim_s in enumerate((1.0, 59.0))]
+    for runs, label in ((files, "mean of 2 runs"), (files[:1], "one run")):
+        fig = learning_curves_figure(runs, "t")
+        renderer = _drawn(fig)
+        axes = fig.axes
+        areas = [_extent(ax.patch, renderer) for ax in axes]
+        stages = [t for t in axes[0].texts if t.get_text().startswith("stage: ")]
+        assert [t.get_text() for t in stages] == ["stage: small_room", "stage: office"]
+        legends = [ax.get_legend() for ax in axes]
+        for artist in [*stages, *legends]:
+            box = _extent(artist, renderer)
+            assert not any(box.overlaps(area) for area in areas), artist
+        for a, b in itertools.pairwise(stages):
+            assert not _extent(a, renderer).overlaps(_extent(b, renderer))
+        texts = [t.get_text() for t in legends[0].get_texts()]
+        assert texts[0] == label and ("95% band across runs" in texts) == (len(runs) > 1)
+        if len(runs) > 1:  # the episode length's band: 1 s and 59 s give 30 s +- 368 s, clipped at 0 s
+            band = axes[0].collections[0].get_paths()[0].vertices
+            assert band[:, 1].min() == 0.0
+
+
+def test_trajectory_legend_is_beside_the_map(tmp_path: Path) -> None:
+    grid = load_map("office").grid
+    poses = np.column_stack([np.linspace(-9, 9, 40), np.full(40, 6.5), np.zeros(40)])  # along the top
+    fig = trajectories_figure(grid.occupied, grid.bounds_m, [(poses, "stall")], "t")
+    renderer = _drawn(fig)
+    ax = fig.axes[0]
+    assert not _extent(ax.get_legend(), renderer).overlaps(_extent(ax.patch, renderer))
+    assert "stall (1)" in [t.get_text() for t in ax.get_legend().get_texts()]
+
+
+def test_counted_says_one_or_many() -> None:
+    assert [counted(n, "run") for n in (0, 1, 2)] == ["0 runs", "1 run", "2 runs"]
+    assert counted(1, "greedy run") == "1 greedy run" and counted(3, "base") == "3 bases"

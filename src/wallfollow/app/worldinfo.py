@@ -142,7 +142,8 @@ def draw_world_png(loaded: LoadedMap, out: Path) -> None:
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.set_title(f"{loaded.name}: {sx:.1f} m x {sy:.1f} m, {len(loaded.spec.robots)} robot(s)")
+    robots = len(loaded.spec.robots)
+    ax.set_title(f"{loaded.name}: {sx:.1f} m x {sy:.1f} m, {robots} robot{'' if robots == 1 else 's'}")
     fig.tight_layout()
     _save_png(fig, out)
 

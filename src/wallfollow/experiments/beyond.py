@@ -17,6 +17,7 @@ from pathlib import Path
 
 from wallfollow.errors import WallfollowError
 from wallfollow.experiments.claims import INCONCLUSIVE, NOT_MEASURED
+from wallfollow.experiments.plots import counted
 from wallfollow.experiments.stats import Interval
 from wallfollow.experiments.sweep import SweepResult, run_sweep
 from wallfollow.experiments.sweepfile import load_sweep
@@ -128,9 +129,8 @@ def idea_summary(idea: Idea, result: SweepResult) -> str:
                 worse += d not in (good, "no clear difference")
         parts.append(f"*{variant}* is better on {better} and worse on {worse} of {total}")
     return (
-        f"In short, against *{baseline}* over the {len(result.bases)} base(s) and the measures in the table: "
-        + "; ".join(parts)
-        + " (the others show no clear difference)."
+        f"In short, against *{baseline}* over the {counted(len(result.bases), 'base')} and the measures in "
+        "the table: " + "; ".join(parts) + " (the others show no clear difference)."
     )
 
 

@@ -41,6 +41,16 @@ def figure(w_in: float, h_in: float) -> Any:
     return Figure(figsize=(w_in, h_in), dpi=100)
 
 
+def counted(n: int, noun: str, plural: str | None = None) -> str:
+    """``1 run``, ``3 runs``: a count with its noun in the right number."""
+    return f"{n} {noun if n == 1 else plural or noun + 's'}"
+
+
+def legend_outside(ax: Any, **kwargs: Any) -> Any:
+    """The axes' legend to the right of its plotting area, where it hides no data."""
+    return ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize=8, **kwargs)
+
+
 def save_png(fig: Any, out: Path) -> Path:
     """``fig`` as a PNG at ``out``, written atomically; returns ``out``."""
     buf = io.BytesIO()
@@ -57,10 +67,20 @@ def plot_trajectories(
     title: str,
 ) -> Path:
     """Each trajectory (poses (n, 3), end) as a line over the map: start o, end s, stall X."""
+    return save_png(trajectories_figure(occupied, bounds_m, trajectories, title), out)
+
+
+def trajectories_figure(
+    occupied: NDArray[np.bool_],
+    bounds_m: tuple[float, float, float, float],
+    trajectories: Sequence[tuple[NDArray[np.float64], str]],
+    title: str,
+) -> Any:
+    """:func:`plot_trajectories`'s figure, its legend beside the map."""
     xmin, ymin, xmax, ymax = bounds_m
     sx, sy = xmax - xmin, ymax - ymin
     scale = min(12.0 / sx, 8.0 / sy)
-    fig = figure(max(5.0, sx * scale + 1.5), max(4.0, sy * scale + 1.2))
+    fig = figure(max(5.0, sx * scale + 1.5) + 2.4, max(4.0, sy * scale + 1.2))
     ax = fig.add_subplot()
     k = max(1, math.ceil(occupied.shape[1] / 1000))  # pool big maps to about screen resolution
     if k > 1:
@@ -88,7 +108,7 @@ def plot_trajectories(
         Line2D([], [], marker="s", ls="", color="grey", mec="black", label="end (time cap / lost wall)"),
         Line2D([], [], marker="X", ls="", color="red", mec="black", ms=10, label=f"stall ({stalls})"),
     ]
-    ax.legend(handles=legend, loc="upper right", fontsize=8, framealpha=0.9)
+    legend_outside(ax, handles=legend)
     ax.set_xlim(xmin, xmax)
     ax.set_ylim(ymin, ymax)
     ax.set_aspect("equal")
@@ -96,7 +116,7 @@ def plot_trajectories(
     ax.set_ylabel("y [m]")
     ax.set_title(title, fontsize=10)
     fig.tight_layout()
-    return save_png(fig, out)
+    return fig
 
 
 def state_grid(values: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -178,34 +198,39 @@ def _moving_average(x: NDArray[np.float64], n: int) -> NDArray[np.float64]:
 def plot_learning_curves(episode_files: Sequence[Path], out: Path, title: str) -> Path:
     """Episode length [s] and return against episode: mean over runs (10-episode moving average) with
     the 95% band across runs; vertical lines where a stage begins."""
+    return save_png(learning_curves_figure(episode_files, title), out)
+
+
+def learning_curves_figure(episode_files: Sequence[Path], title: str) -> Any:
+    """:func:`plot_learning_curves`'s figure: the stages named above the plot, the legends beside it,
+    so that no label hides a curve."""
     runs = [read_episodes(p) for p in episode_files]
     n = min(r["episode"].size for r in runs)
     episode = runs[0]["episode"][:n]
     stage = runs[0]["stage"][:n]
-    fig = figure(9.0, 6.0)
+    starts = [0] + [i for i in range(1, n) if stage[i] != stage[i - 1]] if n else []
+    fig = figure(10.5, 6.2)
     axes = fig.subplots(2, 1, sharex=True)
     for ax, key, label in ((axes[0], "sim_s", "episode length [s]"), (axes[1], "return", "return")):
         data = np.stack([_moving_average(r[key][:n], MOVING_AVERAGE_EPISODES) for r in runs])
         mean, low, high = mean_band(data, bounds_of(key))  # an episode's length stays >= 0 s
-        ax.plot(episode, mean, color="tab:blue", lw=1.2, label=f"mean of {len(runs)} run(s)")
+        ax.plot(episode, mean, color="tab:blue", lw=1.2,
+                label=f"mean of {counted(len(runs), 'run')}" if len(runs) > 1 else "one run")  # fmt: skip
         if low is not None and high is not None:
             ax.fill_between(episode, low, high, color="tab:blue", alpha=0.25,
                             label="95% band across runs")  # fmt: skip
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
-        for i in range(1, n):
-            if stage[i] != stage[i - 1]:
-                ax.axvline(episode[i] - 0.5, color="black", ls="--", lw=1)
-        ax.legend(loc="upper left", fontsize=8)
-    if n:
-        starts = [0] + [i for i in range(1, n) if stage[i] != stage[i - 1]]
-        for i in starts:
-            axes[0].annotate(f"stage: {stage[i]}", (episode[i], 1.0), xycoords=("data", "axes fraction"),
-                             xytext=(3, -12), textcoords="offset points", fontsize=8)  # fmt: skip
+        for i in starts[1:]:
+            ax.axvline(episode[i] - 0.5, color="black", ls="--", lw=1)
+        legend_outside(ax)
+    for i in starts:  # above the top axes, clear of the curves
+        axes[0].annotate(f"stage: {stage[i]}", (episode[i] - 0.5, 1.0), xycoords=("data", "axes fraction"),
+                         xytext=(2, 3), textcoords="offset points", fontsize=8, va="bottom")  # fmt: skip
     axes[1].set_xlabel("episode")
     fig.suptitle(f"{title} ({MOVING_AVERAGE_EPISODES}-episode moving average)", fontsize=10)
     fig.tight_layout()
-    return save_png(fig, out)
+    return fig
 
 
 def plot_run(run_path: Path, out_dir: Path | None = None) -> list[Path]:

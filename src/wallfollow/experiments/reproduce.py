@@ -26,7 +26,7 @@ from wallfollow.errors import WallfollowError
 from wallfollow.experiments.beyond import IDEA_NAMES, beyond_section, run_beyond
 from wallfollow.experiments.reproduce_report import write_report
 from wallfollow.experiments.runner import Report, progress_bar, run_all
-from wallfollow.experiments.trial import EvalPoint, TrialSpec, run_trial
+from wallfollow.experiments.trial import UNITS, EvalPoint, TrialSpec, run_trial
 
 CONFIGS = ("paper", "robust")
 DEFAULT_CAPS_S = {"small_room": 120.0, "office": 300.0, "hospital": 300.0}
@@ -133,7 +133,7 @@ def reproduce(
         check_plan(cfg)
     trials = plan_trials(out, cfgs, seeds, evals, jobs)
     results: list[dict[str, Any]] = []
-    with progress_bar("reproduce", sum(t.trial.units for t in trials), "episode", show_progress) as bar:
+    with progress_bar("reproduce", sum(t.trial.units for t in trials), UNITS, show_progress) as bar:
         for records in run_all(config_trial, trials, jobs, report=bar, units=_units):
             results += records
     results.sort(key=lambda r: (list(configs).index(r["config"]), r["seed"]))

@@ -13,6 +13,7 @@ from typing import Any
 from wallfollow.config import Config, to_toml
 from wallfollow.experiments.claims import claims_section
 from wallfollow.experiments.plots import (
+    counted,
     pick_snapshots,
     plot_learning_curves,
     plot_trajectories,
@@ -139,8 +140,8 @@ def _config_figures(
         grid = load_map(key.split("-", 1)[1]).grid
         m = evals[key]
         title = (
-            f"{name}, seed {seed}: {caption}\n{m['rollouts']} greedy runs, time in band "
-            f"{m['time_in_band']:.2f}, {m['stalls']} stalls, coverage {m['coverage']:.2f}"
+            f"{name}, seed {seed}: {caption}\n{counted(m['rollouts'], 'greedy run')}, time in band "
+            f"{m['time_in_band']:.2f}, {counted(m['stalls'], 'stall')}, coverage {m['coverage']:.2f}"
         )
         trajectories = load_trajectories(run.path / "eval" / f"{key}.npz")
         p = plot_trajectories(
@@ -155,8 +156,9 @@ def _config_figures(
     figs.insert(1, ("Fig. 3: value function and greedy action per state", vf))
     lc = plot_learning_curves([out / name / f"seed-{s}" / "episodes.csv" for s in seeds],
                               figures / f"{name}-learning-curves.png",
-                              f"{name}: {len(seeds)} seeds, mean and 95% band")  # fmt: skip
-    figs.append(("Learning curves, all seeds", lc))
+                              f"{name}: {counted(len(seeds), 'seed')}, mean"
+                              + (" and 95% band" if len(seeds) > 1 else ""))  # fmt: skip
+    figs.append((f"Learning curves, {'all seeds' if len(seeds) > 1 else 'the one seed'}", lc))
     lines = [
         f"Figures for seed {seed}, the seed whose time_in_band in office after {s2} episodes is the "
         "median (a representative seed, not the best):",

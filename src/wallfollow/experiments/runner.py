@@ -63,9 +63,13 @@ class QueueReport:
 
 @contextmanager
 def progress_bar(desc: str, total: int, unit: str, show: bool = True) -> Iterator[Report]:
-    """A tqdm bar on stderr counting ``unit``s up to ``total``; yields its ``report(n)``."""
-    with tqdm(total=total, desc=desc, unit=unit, disable=not show or not total, file=sys.stderr,
-              mininterval=0.5) as bar:  # fmt: skip
+    """A tqdm bar on stderr counting ``unit``s up to ``total``, the units named after the count
+    (``120/1,400 episodes trained or evaluated``); yields its ``report(n)``."""
+    form = (
+        f"{{desc}}: {{percentage:3.0f}}%|{{bar}}| {{n_fmt}}/{{total_fmt}} {unit} [{{elapsed}}<{{remaining}}]"
+    )
+    with tqdm(total=total, desc=desc, disable=not show or not total, file=sys.stderr, mininterval=0.5,
+              bar_format=form) as bar:  # fmt: skip
         yield bar.update
 
 

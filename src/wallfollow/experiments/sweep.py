@@ -30,7 +30,7 @@ from wallfollow.experiments.runner import Report, progress_bar, run_all
 from wallfollow.experiments.stats import Interval, over_seeds
 from wallfollow.experiments.sweep_report import write_sweep_report
 from wallfollow.experiments.sweepfile import Sweep, load_sweep, slugify
-from wallfollow.experiments.trial import EvalPoint, TrialSpec, run_trial
+from wallfollow.experiments.trial import UNITS, EvalPoint, TrialSpec, run_trial
 from wallfollow.run.checkpoint import config_sha256
 from wallfollow.run.metrics import json_safe
 from wallfollow.run.rundir import atomic_write_text
@@ -182,7 +182,7 @@ def run_sweep(
     specs, done = plan_trials(sweep, out, force)
     by_key = {(r["base"], r["variant"], r["seed"]): r for r in done}
     total = sum(s.trial.units for s in specs)
-    with progress_bar(f"sweep {sweep.name}", total, "episode", show_progress) as bar:
+    with progress_bar(f"sweep {sweep.name}", total, UNITS, show_progress) as bar:
         for records in run_all(sweep_trial, specs, jobs, backend, bar, _units, verbose=show_progress):
             for r in records:
                 by_key[(r["base"], r["variant"], r["seed"])] = r

@@ -29,6 +29,7 @@ from wallfollow.run.train import EpisodeLog, TrainResult, train_many
 from wallfollow.sim.maps import load_map
 
 Report = Callable[[int], None]  # called with the number of units (episodes) just done
+UNITS = "episodes trained or evaluated"  # what a trial's progress counts, as the bars name it
 REPORT_EVERY = 10  # training episodes per progress report, so a queue to another process stays quiet
 
 
