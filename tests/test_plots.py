@@ -73,7 +73,7 @@ def _drawn(fig: Any) -> Any:
     """The renderer of ``fig`` drawn on an Agg canvas, so that its artists have their extents."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-    canvas = FigureCanvasAgg(fig)
+    canvas: Any = FigureCanvasAgg(fig)
     canvas.draw()
     return canvas.get_renderer()
 
