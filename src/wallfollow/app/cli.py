@@ -141,6 +141,16 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _non_negative_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (value >= 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"must be a number >= 0, got {text}")
+    return value
+
+
 def _positive_float(text: str) -> float:
     try:
         value = float(text)
@@ -318,7 +328,8 @@ def _add_reproduce(subparsers: Subparsers) -> None:
         help="the paper's protocol end to end for N seeds and both configs: train, evaluate, report",
         description="Train the paper and robust configs for N seeds each (in parallel), evaluate the "
         "snapshots after stage 1 and stage 2 in small_room, office and hospital, and write DIR/report.md "
-        "with the metrics (mean [95% interval] over seeds), the figures and a verdict per paper claim.",
+        "with the metrics (mean [95% interval] over seeds), the figures and a verdict per paper claim, and "
+        "the same as one self-contained DIR/report.html with an animated trajectory per config.",
     )
     p.add_argument("--seeds", type=_positive_int, default=10, help="training seeds per config (default 10)")
     p.add_argument("--out", type=Path, default=Path("runs/reproduce"), help="output folder")
@@ -346,6 +357,13 @@ def _add_reproduce(subparsers: Subparsers) -> None:
         type=_positive_int,
         default=None,
         help="seeds of each sweep (default: the file's, 20)",
+    )
+    p.add_argument(
+        "--animation-s",
+        type=_non_negative_float,
+        default=60.0,
+        metavar="S",
+        help="simulated seconds of each config's animated trajectory in report.html (0: none; default 60)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 

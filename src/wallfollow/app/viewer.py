@@ -176,20 +176,22 @@ def _write_gif(path: Path, frames: list[RGBArray], frame_ms: int) -> None:
     images[0].save(path, save_all=True, append_images=images[1:], duration=frame_ms, loop=0, optimize=False)
 
 
-def record(viewer: Viewer, path: Path, steps: int) -> int:
+def record(viewer: Viewer, path: Path, steps: int, every: int = 1) -> int:
     """Write ``steps`` policy steps (plus the first frame) as a GIF or MP4, headless; returns frames.
 
-    GIFs are written with Pillow on the renderer's exact palette; MP4 needs imageio with an ffmpeg
-    backend (``imageio-ffmpeg`` or ``av``).
+    One frame is kept in ``every`` (the video plays ``every`` times faster than real time). GIFs are
+    written with Pillow on the renderer's exact palette; MP4 needs imageio with an ffmpeg backend
+    (``imageio-ffmpeg`` or ``av``).
     """
     suffix = path.suffix.lower()
     if suffix not in VIDEO_SUFFIXES:
         raise WallfollowError(f"--record writes {' or '.join(VIDEO_SUFFIXES)}, got {suffix or 'no suffix'}")
     iio = import_imageio() if suffix == ".mp4" else None
     frames = [viewer.frame()]
-    for _ in range(steps):
+    for k in range(1, steps + 1):
         viewer.advance()
-        frames.append(viewer.frame())
+        if k % every == 0 or k == steps:
+            frames.append(viewer.frame())
     path.parent.mkdir(parents=True, exist_ok=True)
     frame_ms = round(1000 / viewer.fps)
     try:

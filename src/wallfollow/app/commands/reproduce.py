@@ -1,12 +1,15 @@
-"""``wallfollow reproduce``: the paper's protocol end to end, optionally with the future-work sweeps."""
+"""``wallfollow reproduce``: the paper's protocol end to end, optionally with the future-work sweeps; the
+report as ``report.md`` and as one self-contained ``report.html`` with an animated trajectory per config."""
 
 from __future__ import annotations
 
 import argparse
 import time
 
+from wallfollow.app.animations import animate_configs
 from wallfollow.app.commands import EXIT_OK
 from wallfollow.experiments.beyond import IDEAS
+from wallfollow.experiments.report_html import write_report_html
 from wallfollow.experiments.reproduce import EvalSpec, reproduce
 
 
@@ -30,5 +33,7 @@ def run(args: argparse.Namespace) -> int:
         beyond=beyond,
         beyond_seeds=args.beyond_seeds,
     )
-    print(f"wrote {report} in {time.perf_counter() - t0:.0f} s")
+    animations = animate_configs(args.out, args.animation_s, seed=args.eval_seed) if args.animation_s else {}
+    page = write_report_html(args.out, animations)
+    print(f"wrote {report} and {page} in {time.perf_counter() - t0:.0f} s")
     return EXIT_OK
