@@ -8,7 +8,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from wallfollow.experiments.plots import figure, save_png
+from wallfollow.experiments.plots import counted, figure, save_png
 from wallfollow.experiments.sweepfile import slugify
 
 
@@ -81,7 +81,7 @@ def plot_comparison(
                     cell = table["results"][b][v][world].get(metric)
                     if cell is not None:
                         cells[(b, v)] = cell
-            title = f"{metric} in {world}: mean and 95% CI over {n} seed{'s' if n != 1 else ''}"
+            title = f"{metric} in {world}: mean and 95% interval over {counted(n, 'seed')}"
             out = Path(out_dir) / f"{metric}-{slugify(world)}.png"
             written.append(plot_metric(bases, variants, cells, out, title, label))
     return written
