@@ -30,7 +30,7 @@ def animate_configs(
         key = max(keys, key=lambda k: int(k.split("-", 1)[0]))  # the last snapshot evaluated there
         chosen = representative_seed(results, name, key)
         cfg, q, q_path = load_policy(Path(out) / name / f"seed-{chosen}")
-        viewer = Viewer(cfg, q, world, seed, max_s=sim_s)
+        viewer = Viewer(cfg, q, world, seed, max_s=sim_s + cfg.state_s)  # the cap after the last frame
         gif = Path(out) / "figures" / f"{name}-{world}.gif"
         record(viewer, gif, max(1, round(sim_s / cfg.state_s)), every=SPEEDUP)
         animations[name] = Animation(
