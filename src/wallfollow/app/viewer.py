@@ -104,7 +104,8 @@ class Viewer:
         return True
 
     def frame(self) -> RGBArray:
-        return self.env.frame()
+        """The current frame, the panel showing the policy's Q row of the current state."""
+        return self.env.frame(self.policy.q[self.state])
 
     def caption(self) -> str:
         """One status line: time, state, last action and reward, speed."""
@@ -126,7 +127,10 @@ class Viewer:
 def run_window(viewer: Viewer, max_steps: int | None = None) -> int:
     """The live window until quit (or ``max_steps`` policy steps); returns the steps taken."""
     pg = import_pygame()
-    pg.display.init()  # not pg.init(): no audio device needed
+    try:
+        pg.display.init()  # not pg.init(): no audio device needed
+    except pg.error as exc:
+        raise WallfollowError(f"cannot open a window: {exc} (DISPLAY={os.environ.get('DISPLAY')})") from None
     pg.font.init()
     try:
         img = viewer.frame()
@@ -217,21 +221,22 @@ class _Mp4Stream:
         self.writer.close()
 
 
-def record(viewer: Viewer, path: Path, steps: int) -> int:
+def record(viewer: Viewer, path: Path, steps: int, every: int = 1) -> int:
     """Write ``steps`` policy steps (plus the first frame) as a GIF or MP4, headless; returns frames.
 
-    Frames are streamed to the file as they are drawn, never held, so memory does not grow with the
-    length (at most ``MAX_RECORD_FRAMES``); the file is written under a temporary name and renamed into
-    place complete. GIFs are written with Pillow on the renderer's exact palette; MP4 needs imageio with
-    an ffmpeg backend (``imageio-ffmpeg``).
+    One frame is kept in ``every`` (the video plays ``every`` times faster than real time). Frames are
+    streamed to the file as they are drawn, never held, so memory does not grow with the length (at most
+    ``MAX_RECORD_FRAMES``); the file is written under a temporary name and renamed into place complete. GIFs
+    are written with Pillow on the renderer's exact palette; MP4 needs imageio with an ffmpeg backend
+    (``imageio-ffmpeg``).
     """
     suffix = path.suffix.lower()
     if suffix not in VIDEO_SUFFIXES:
         raise WallfollowError(f"--record writes {' or '.join(VIDEO_SUFFIXES)}, got {suffix or 'no suffix'}")
-    if steps + 1 > MAX_RECORD_FRAMES:
+    if steps // every + 2 > MAX_RECORD_FRAMES:
         raise WallfollowError(
-            f"--record would write {steps + 1:,} frames, more than the limit of {MAX_RECORD_FRAMES:,}; "
-            "record fewer --steps (or a shorter --max-s)"
+            f"--record would write {steps // every + 2:,} frames, more than the limit of "
+            f"{MAX_RECORD_FRAMES:,}; record fewer --steps (or a shorter --max-s)"
         )
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}{path.suffix}")  # (ffmpeg reads the suffix)
@@ -241,9 +246,12 @@ def record(viewer: Viewer, path: Path, steps: int) -> int:
             _GifStream(tmp, round(1000 / viewer.fps)) if suffix == ".gif" else _Mp4Stream(tmp, viewer.fps)
         )
         stream.write(viewer.frame())
-        for _ in range(steps):
+        frames = 1
+        for k in range(1, steps + 1):
             viewer.advance()
-            stream.write(viewer.frame())
+            if k % every == 0 or k == steps:
+                stream.write(viewer.frame())
+                frames += 1
         done, stream = stream, None
         done.close()
         os.replace(tmp, path)
@@ -256,4 +264,4 @@ def record(viewer: Viewer, path: Path, steps: int) -> int:
             with contextlib.suppress(Exception):
                 stream.close()
         tmp.unlink(missing_ok=True)
-    return steps + 1
+    return frames
