@@ -74,6 +74,46 @@ def _run_world(args: argparse.Namespace) -> int:
 
 
 # ---------------------------------------------------------------------------------------------------------
+# generate
+
+
+def _add_generate(subparsers: Subparsers) -> None:
+    p = subparsers.add_parser(
+        "generate",
+        help="write procedurally generated floor plans as Stage worlds",
+        description="Generate buildings (rooms on corridors, 0.8-1.6 m doors, thin partitions, wall ends, "
+        "pillars, alcoves, furniture) from seeds; each is DIR/gen-SEED.world, .png and .doors.json.",
+    )
+    which = p.add_mutually_exclusive_group()
+    which.add_argument(
+        "--seeds", default="0", metavar="SPEC", help="generator seeds: 0-9 or 0,3,7 (default 0)"
+    )
+    which.add_argument("--test-set", action="store_true", help="the fixed test set (seeds 1000000-1000009)")
+    p.add_argument(
+        "--out", type=Path, default=Path("runs") / "maps", help="output directory (default runs/maps)"
+    )
+    p.set_defaults(handler=_run_generate)
+
+
+def _run_generate(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from wallfollow.config import parse_seeds
+    from wallfollow.experiments.testset import write_test_set
+    from wallfollow.sim.floorplan import generate
+    from wallfollow.sim.floorplan_io import write_floorplan
+
+    if args.test_set:
+        paths = write_test_set(args.out)
+    else:
+        seeds = parse_seeds(args.seeds)
+        paths = [write_floorplan(generate(np.random.default_rng(s)), args.out, f"gen-{s}") for s in seeds]
+    for path in paths:
+        print(path)
+    return EXIT_OK
+
+
+# ---------------------------------------------------------------------------------------------------------
 # bench
 
 
@@ -571,6 +611,7 @@ def _run_sweep(args: argparse.Namespace) -> int:
 
 _SUBCOMMANDS: list[Callable[[Subparsers], None]] = [
     _add_world,
+    _add_generate,
     _add_bench,
     _add_train,
     _add_evaluate,
