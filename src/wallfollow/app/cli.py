@@ -101,6 +101,28 @@ def _add_world(subparsers: Subparsers) -> None:
 
 
 # ---------------------------------------------------------------------------------------------------------
+# generate
+
+
+def _add_generate(subparsers: Subparsers) -> None:
+    p = _command(
+        subparsers,
+        "generate",
+        help="write procedurally generated floor plans as Stage worlds",
+        description="Generate buildings (rooms on corridors, 0.8-1.6 m doors, thin partitions, wall ends, "
+        "pillars, alcoves, furniture) from seeds; each is DIR/gen-SEED.world, .png and .doors.json.",
+    )
+    which = p.add_mutually_exclusive_group()
+    which.add_argument(
+        "--seeds", default="0", metavar="SPEC", help="generator seeds: 0-9 or 0,3,7 (default 0)"
+    )
+    which.add_argument("--test-set", action="store_true", help="the fixed test set (seeds 1000000-1000009)")
+    p.add_argument(
+        "--out", type=Path, default=Path("runs") / "maps", help="output directory (default runs/maps)"
+    )
+
+
+# ---------------------------------------------------------------------------------------------------------
 # bench
 
 
@@ -484,6 +506,7 @@ def _add_config(subparsers: Subparsers) -> None:
 
 _SUBCOMMANDS: list[Callable[[Subparsers], None]] = [
     _add_world,
+    _add_generate,
     _add_bench,
     _add_train,
     _add_evaluate,
