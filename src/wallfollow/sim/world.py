@@ -181,6 +181,42 @@ class World:
             np.clip(out, 0.0, self.laser.max_range_m, out=out)
         return out
 
+    def scan_at(self, poses: FloatArray) -> FloatArray:
+        """Noise-free full scans [m] (k, beams) at poses (k, 3) taken as given; the robots stay put."""
+        arr = np.ascontiguousarray(np.asarray(poses, dtype=np.float64).reshape(-1, 3))
+        if not np.isfinite(arr).all():
+            raise WallfollowError("scan poses must be finite")
+        out = np.empty((arr.shape[0], self.laser.beams))
+        _kernels.scan(*self._map, arr, *self._beams, self._max_range_m, out)
+        return out
+
+    def trace(self, pose: FloatArray, commands: FloatArray, cycles: int) -> tuple[FloatArray, BoolArray]:
+        """Poses (k * cycles, 3) after every control cycle of holding each command (k, 2) in turn for
+        ``cycles`` cycles from ``pose``, and whether each cycle stalled; the robots stay put.
+
+        Cycle by cycle it is bit for bit ``step(command, cycles)`` from ``pose``: the kernel carries the
+        pose from cycle to cycle as it is stored, and ``pose`` is used as given (not wrapped again), so a
+        rollout's per-state poses are reproduced exactly and the cycles between them are filled in.
+        """
+        table = np.asarray(commands, dtype=np.float64).reshape(-1, 2)
+        p = np.array(pose, dtype=np.float64).reshape(1, 3)
+        if not (np.isfinite(table).all() and np.isfinite(p).all()):
+            raise WallfollowError("a trace needs a finite pose and finite commands")
+        if cycles < 1:
+            raise WallfollowError(f"a trace needs at least one cycle per command, got {cycles}")
+        table = self.robot.clip(table)
+        cmd = np.zeros((1, 2))
+        out = np.empty((table.shape[0] * cycles, 3))
+        stalled = np.zeros(out.shape[0], dtype=np.bool_)
+        flag = np.zeros(1, dtype=np.bool_)
+        for k in range(table.shape[0]):
+            cmd[0] = table[k]
+            for j in range(cycles):
+                _kernels.move(*self._map, p, cmd, self.cycle_s, 1, *self._body, flag)
+                out[k * cycles + j] = p[0]
+                stalled[k * cycles + j] = flag[0]
+        return out, stalled
+
     def _use_regions(self, regions: RangeRegions) -> None:
         if regions is not self._regions:
             rob = regions.region_of_beam(self.laser.bearings_deg)
