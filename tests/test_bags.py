@@ -3,6 +3,7 @@ lasers replayed through the encoder and the greedy policy."""
 
 from __future__ import annotations
 
+import csv
 import json
 import math
 from collections import defaultdict
@@ -16,13 +17,15 @@ from rosbags.interfaces import ConnectionExtRosbag2, QosDurability
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
-from tests.conftest import box_grid
+from tests.conftest import assert_one_line_error, box_grid
 from wallfollow.agent.hand_written import rule_table
 from wallfollow.agent.policy import GreedyPolicy
+from wallfollow.app.cli import main
 from wallfollow.config import apply_overrides, load_config
 from wallfollow.run.bag_replay import LaserMount, ScanGeometry, _mount_of_rotation, clean_ranges, replay_bag
 from wallfollow.run.bag_writer import write_rollout_bag
 from wallfollow.run.evaluate import Rollout, evaluate_policy, evaluation_starts
+from wallfollow.run.rundir import save_npz
 from wallfollow.sim.laser import LaserSpec
 from wallfollow.sim.maps import load_map
 from wallfollow.sim.world import World
@@ -331,3 +334,134 @@ def test_replay_of_other_lasers_equals_the_encoder_on_the_resampled_ranges(
     assert np.array_equal(replay.actions, RULE_Q[expected].argmax(axis=1))
     assert replay.mount.yaw_deg == pytest.approx(laser_yaw_deg or 0.0)
     assert (np.diff(replay.stamp_ns) == 100_000_000).all()
+
+
+# ---------------------------------------------------------------------------------------------------------
+# wallfollow replay-bag
+
+
+@pytest.fixture(scope="module")
+def rule_npz(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("q") / "rule.npz"
+    save_npz(path, q=RULE_Q)
+    return path
+
+
+def _csv_rows(path: Path) -> list[dict[str, str]]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_replay_bag_of_an_evaluate_bag_takes_the_rollouts_states_and_adds_its_topics(
+    evaluated: tuple[list[Rollout], Path], rule_npz: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    rollouts, bag = evaluated
+    out_csv, out_bag = tmp_path / "replay.csv", tmp_path / "replayed"
+    args = ["replay-bag", str(bag), "--q", str(rule_npz), "--out", str(out_csv), "--bag", str(out_bag)]
+    assert main(args) == 0
+    printed = capsys.readouterr().out
+    assert "laser yaw 45 deg, /tf_static base_link -> laser" in printed
+    rows = _csv_rows(out_csv)
+    assert list(rows[0]) == ["scan", "log_time_ns", "stamp_ns", "R1", "R2", "R3", "R4", "state", "action"]
+    offset = 0
+    for r in rollouts:  # at each state's scan, the state the simulator encoded and the action it took
+        n = CFG.episode.cycles_per_state * r.actions.size + 1
+        mine = rows[offset : offset + n : CFG.episode.cycles_per_state]
+        assert [int(row["state"]) for row in mine] == r.states.tolist()
+        assert [row["action"] for row in mine[:-1]] == [ACTION_NAMES[a] for a in r.actions]
+        offset += n
+    assert offset == len(rows)
+    states = np.array([int(row["state"]) for row in rows])
+    lines = printed.splitlines()
+    for state, count in zip(*np.unique(states, return_counts=True), strict=True):  # the share per state
+        classes = "  ".join(f"{CLASS_NAMES[c]:4s}" for c in ENCODER.decode(int(state)))
+        assert f"{state:5d}  {classes}  {count:5d}  {count / states.size:6.1%}" in lines
+    types, messages, _ = _read(out_bag)
+    _, original, _ = _read(bag)
+    assert types == TYPES
+    for topic in set(TYPES) - {"/wallfollow/state", "/cmd_vel"}:  # copied as they were
+        assert [t for t, _ in messages[topic]] == [t for t, _ in original[topic]]
+    assert [t for t, _ in messages["/wallfollow/state"]] == [t for t, _ in original["/scan"]]
+    records = [json.loads(m.data) for _, m in messages["/wallfollow/state"]]
+    assert [m["state"] for m in records] == states.tolist()
+    assert {m["reward"] for m in records} == {None} and {m["episode"] for m in records} == {None}
+    table = action_commands(CFG)
+    actions = [ACTION_NAMES.index(row["action"]) for row in rows]
+    assert np.array_equal([[m.linear.x, m.angular.z] for _, m in messages["/cmd_vel"]], table[actions])
+
+
+def test_replay_bag_writes_its_csv_beside_the_bag_by_default(
+    tmp_path: Path, rule_npz: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    _write_scans(tmp_path / "lidar", _lidar_ranges(3, 360, 15), 0.0, 2 * math.pi / 360)
+    assert main(["replay-bag", str(tmp_path / "lidar"), "--q", str(rule_npz)]) == 0
+    assert len(_csv_rows(tmp_path / "lidar-replay.csv")) == 3
+    assert "assumed: no transform from base_link to 'laser'" in capsys.readouterr().out
+
+
+def test_replay_bag_refuses_scans_that_do_not_cover_the_regions(
+    tmp_path: Path, rule_npz: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A laser facing ahead with 180 deg sees -90..90; the paper's regions need -45..135."""
+    _write_scans(tmp_path / "ahead", _lidar_ranges(3, 181, 15), -math.pi / 2, math.pi / 180)
+    rc = main(["replay-bag", str(tmp_path / "ahead"), "--q", str(rule_npz), "--out", str(tmp_path / "x.csv")])
+    assert_one_line_error(rc, capsys.readouterr().err, "cover -90..90 deg from the heading")
+    assert not (tmp_path / "x.csv").exists()
+    rc = main(["replay-bag", str(tmp_path / "ahead"), "--q", str(rule_npz), "--out", str(tmp_path / "x.csv"),
+               "--laser-yaw-deg", "45"])  # fmt: skip
+    assert rc == 0  # turned by hand, the same scans cover them
+
+
+def _bad_bag(kind: str, tmp_path: Path) -> tuple[Path, list[str], str]:
+    """(bag, extra arguments, what the one-line error names) for each kind of bad bag."""
+    good = tmp_path / "good"
+    _write_scans(good, _lidar_ranges(20, 360, 15), 0.0, 2 * math.pi / 360)
+    if kind == "missing topic":
+        return (
+            good,
+            ["--scan-topic", "/base_scan"],
+            "no topic /base_scan in the bag (its laser scans are on /scan)",
+        )
+    if kind == "wrong type":
+        bag = tmp_path / "strings"
+        with Writer(bag, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+            conn = writer.add_connection("/scan", "std_msgs/msg/String", typestore=STORE)
+            writer.write(
+                conn, 0, STORE.serialize_cdr(STORE.types["std_msgs/msg/String"](data="x"), conn.msgtype)
+            )
+        return bag, [], "topic /scan carries std_msgs/msg/String, not sensor_msgs/msg/LaserScan"
+    if kind == "truncated":
+        mcap = good / "good.mcap"
+        mcap.write_bytes(mcap.read_bytes()[: mcap.stat().st_size // 2])
+        return good, [], "not a readable bag"
+    if kind == "not a bag":
+        (tmp_path / "notes.txt").write_text("hello\n")
+        return tmp_path / "notes.txt", [], "not a readable bag"
+    if kind == "empty folder":
+        (tmp_path / "empty").mkdir()
+        return tmp_path / "empty", [], "not a readable bag"
+    if kind == "no such path":
+        return tmp_path / "nowhere", [], "no such bag"
+    assert kind == "existing --bag"
+    (tmp_path / "taken").mkdir()
+    return good, ["--bag", str(tmp_path / "taken")], "exists; choose a new folder for the bag"
+
+
+@pytest.mark.parametrize(
+    "kind",
+    [
+        "missing topic",
+        "wrong type",
+        "truncated",
+        "not a bag",
+        "empty folder",
+        "no such path",
+        "existing --bag",
+    ],
+)
+def test_bad_bags_are_one_line_exit_2(
+    kind: str, tmp_path: Path, rule_npz: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    bag, extra, names = _bad_bag(kind, tmp_path)
+    rc = main(["replay-bag", str(bag), "--q", str(rule_npz), "--out", str(tmp_path / "r.csv"), *extra])
+    assert_one_line_error(rc, capsys.readouterr().err, names)

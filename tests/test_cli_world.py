@@ -192,10 +192,12 @@ def _subparsers() -> dict[str, argparse.ArgumentParser]:
 
 def test_every_command_runs_the_run_of_its_own_module() -> None:
     commands = _subparsers()
-    assert set(commands) == {"world", "bench", "train", "evaluate", "view", "plot", "reproduce", "sweep"}
+    assert set(commands) == {
+        "world", "bench", "train", "evaluate", "view", "plot", "reproduce", "sweep", "replay-bag"
+    }  # fmt: skip
     for name, parser in commands.items():
         module = parser.get_default("command_module")
-        assert module == f"wallfollow.app.commands.{name}"
+        assert module == f"wallfollow.app.commands.{name.replace('-', '_')}"
         assert callable(handler(module)) and handler(module).__module__ == module
 
 

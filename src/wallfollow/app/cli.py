@@ -2,9 +2,10 @@
 
 To add a command NAME, write ``_add_NAME(subparsers)`` here, which builds its parser with
 ``_command(subparsers, "NAME", ...)``, append it to ``_SUBCOMMANDS``, and write ``app/commands/NAME.py``
-with ``run(args) -> exit code``. Only the module of the command being run is imported, by name (as
-console scripts and Gymnasium's registry do), so ``wallfollow --help`` imports nothing but this file and
-stays fast. Bad input raises ``WallfollowError``, printed here as one line with exit code 2.
+with ``run(args) -> exit code`` (command ``a-b`` is module ``a_b``). Only the module of the command being
+run is imported, by name (as console scripts and Gymnasium's registry do), so ``wallfollow --help``
+imports nothing but this file and stays fast. Bad input raises ``WallfollowError``, printed here as one
+line with exit code 2.
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ COMMANDS_PACKAGE = "wallfollow.app.commands"
 def _command(subparsers: Subparsers, name: str, help: str, description: str) -> argparse.ArgumentParser:
     """The parser of command ``name``, whose handler is ``run`` of ``app/commands/NAME.py``."""
     parser = subparsers.add_parser(name, help=help, description=description)
-    parser.set_defaults(command_module=f"{COMMANDS_PACKAGE}.{name}")
+    parser.set_defaults(command_module=f"{COMMANDS_PACKAGE}.{name.replace('-', '_')}")
     return parser
 
 
@@ -304,6 +305,58 @@ def _add_sweep(subparsers: Subparsers) -> None:
 
 
 # ---------------------------------------------------------------------------------------------------------
+# replay-bag
+
+
+def _add_replay_bag(subparsers: Subparsers) -> None:
+    p = _command(
+        subparsers,
+        "replay-bag",
+        help="run a learned policy on a recorded bag's laser scans: the states and actions it would take",
+        description="Read every sensor_msgs/msg/LaserScan on a topic of a ROS 2 bag (any beam count and "
+        "field of view), resample it onto the config's laser regions (refused if the scans do not cover "
+        "them), encode the state and pick the greedy action in Q, as the learner would on the robot. "
+        "Writes one CSV row per scan (times, region classes, state, action), prints the share of scans "
+        "per state, and with --bag OUT a copy of the bag with /wallfollow/state and /cmd_vel added.",
+    )
+    p.add_argument("bag_in", metavar="BAG", type=Path, help="a rosbag2 folder or an .mcap file")
+    p.add_argument("--q", required=True, metavar="RUN_OR_NPZ", type=Path, help="a run directory or a Q .npz")
+    p.add_argument("--config", default=None, help="config for a bare .npz (default: the run's, else paper)")
+    p.add_argument(
+        "--scan-topic", default="/scan", metavar="TOPIC", help="the LaserScan topic (default /scan)"
+    )
+    p.add_argument(
+        "--laser-yaw-deg",
+        type=_finite_float,
+        metavar="DEG",
+        default=None,
+        help="the scans' frame yaw from the robot's heading, counter-clockwise (default: from /tf_static, "
+        "base_link -> the scans' frame; 0 if the bag has no such transform)",
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of the greedy policy's tie-breaks (default 0)")
+    p.add_argument(
+        "--out", type=Path, default=None, metavar="CSV", help="the CSV (default BAG-replay.csv beside BAG)"
+    )
+    p.add_argument(
+        "--bag",
+        type=Path,
+        default=None,
+        metavar="OUT",
+        help="also write a copy of BAG with /wallfollow/state and /cmd_vel added, as a new bag folder OUT",
+    )
+
+
+def _finite_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text}")
+    return value
+
+
+# ---------------------------------------------------------------------------------------------------------
 # entry point
 
 _SUBCOMMANDS: list[Callable[[Subparsers], None]] = [
@@ -315,6 +368,7 @@ _SUBCOMMANDS: list[Callable[[Subparsers], None]] = [
     _add_plot,
     _add_reproduce,
     _add_sweep,
+    _add_replay_bag,
 ]
 
 
