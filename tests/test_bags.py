@@ -465,3 +465,45 @@ def test_bad_bags_are_one_line_exit_2(
     bag, extra, names = _bad_bag(kind, tmp_path)
     rc = main(["replay-bag", str(bag), "--q", str(rule_npz), "--out", str(tmp_path / "r.csv"), *extra])
     assert_one_line_error(rc, capsys.readouterr().err, names)
+
+
+# ---------------------------------------------------------------------------------------------------------
+# evaluate --bag, view --bag
+
+
+def test_evaluate_bag_writes_the_rollouts_it_reports(
+    rule_npz: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    bag = tmp_path / "eval-bag"
+    args = ["evaluate", str(rule_npz), "--world", WORLD, "--episodes", "2", "--max-s", "5", "--seed", "3"]
+    assert main([*args, "--json", "--bag", str(bag)]) == 0
+    captured = capsys.readouterr()
+    episodes = json.loads(captured.out)["episodes"]
+    assert f"wrote {bag}: " in captured.err
+    types, messages, _ = _read(bag)
+    assert types == TYPES
+    records = [json.loads(m.data) for _, m in messages["/wallfollow/state"]]
+    for i, e in enumerate(episodes):
+        mine = [m for m in records if m["episode"] == i]
+        assert mine[-1]["time_s"] == pytest.approx(e["sim_s"]) and mine[-1]["end"] == e["end"]
+    steps = sum(round(e["sim_s"] / 0.25) for e in episodes)
+    assert len(messages["/scan"]) == 5 * steps + len(episodes)
+    rc = main([*args, "--bag", str(bag)])  # the folder exists now: refused before any rollout
+    assert_one_line_error(rc, capsys.readouterr().err, "exists; choose a new folder for the bag")
+
+
+def test_view_bag_holds_the_episodes_shown(
+    rule_npz: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """30 steps of 5 s episodes (20 steps each): one whole episode, then 10 steps of the next."""
+    bag = tmp_path / "view-bag"
+    args = ["view", str(rule_npz), "--world", WORLD, "--max-s", "5", "--record", str(tmp_path / "v.gif")]
+    assert main([*args, "--steps", "30", "--bag", str(bag)]) == 0
+    assert f"wrote {bag}: 152 scans" in capsys.readouterr().out  # 20 * 5 + 1 + 10 * 5 + 1
+    _, messages, _ = _read(bag)
+    records = [json.loads(m.data) for _, m in messages["/wallfollow/state"]]
+    assert [(m["episode"], m["step"]) for m in records] == [(0, k) for k in range(21)] + [
+        (1, k) for k in range(11)
+    ]
+    assert [m["end"] for m in records if m["end"]] == ["time"]  # the second was cut short
+    assert len(messages["/scan"]) == 152

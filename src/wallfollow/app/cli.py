@@ -184,6 +184,13 @@ def _add_evaluate(subparsers: Subparsers) -> None:
     p.add_argument("--seed", type=int, default=0, help="evaluation seed (default 0), independent of training")
     p.add_argument("--config", default=None, help="config for a bare .npz (default: the run's, else paper)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument(
+        "--bag",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="also write the rollouts as a ROS 2 bag (MCAP) in the new folder DIR, for Foxglove or RViz",
+    )
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -212,6 +219,13 @@ def _add_view(subparsers: Subparsers) -> None:
     )
     p.add_argument(
         "--steps", type=_positive_int, default=None, help="policy steps to record or watch (default: --max-s)"
+    )
+    p.add_argument(
+        "--bag",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="also write the episodes shown as a ROS 2 bag (MCAP) in the new folder DIR, when the view ends",
     )
 
 

@@ -19,6 +19,7 @@ from wallfollow.app.render import RGBArray, palette_rgb, to_palette
 from wallfollow.config import Config
 from wallfollow.errors import WallfollowError
 from wallfollow.optional import MP4_BACKEND_HINT, import_imageio, import_pygame
+from wallfollow.run.evaluate import RolloutRecorder
 from wallfollow.task.encoding import CLASS_NAMES
 from wallfollow.task.reward import ACTION_NAMES
 
@@ -49,6 +50,7 @@ class Viewer:
         self.last_end = ""
         self.state = 0
         self._start = np.zeros(3)
+        self.recorder = RolloutRecorder(self.env.task.encoder, self.env.task.state_s)  # for view --bag
         self._new_episode(seed)
 
     @property
@@ -64,18 +66,22 @@ class Viewer:
         _, info = self.env.reset(seed=seed)
         self.state = int(info["state"])
         self._start = self.env.task.pose.copy()
+        self.recorder.begin(self._start, self.state)
 
     def restart(self) -> None:
         """The current episode again, from its start pose."""
         _, info = self.env.reset(options={"pose": self._start})
         self.state = int(info["state"])
+        self.recorder.begin(self.env.task.pose, self.state)
 
     def advance(self) -> None:
         """One step of the policy; a new episode begins after one ends."""
         a = self.policy.act(self.state, self.rng)
-        _, _, terminated, truncated, info = self.env.step(a)
+        _, reward, terminated, truncated, info = self.env.step(a)
         self.state = int(info["state"])
         self.total_steps += 1
+        end = str(info["end"]) if terminated or truncated else ""
+        self.recorder.step(a, float(reward), self.env.task.pose, self.state, end)
         if terminated or truncated:
             self.last_end = str(info["end"])
             self.episode += 1

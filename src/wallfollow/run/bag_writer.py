@@ -72,6 +72,12 @@ class BagSummary:
     messages: dict[str, int]
     duration_s: float
 
+    def describe(self) -> str:
+        """e.g. ``2402 scans over 120.05 s, 9613 messages on 7 topics``."""
+        total = sum(self.messages.values())
+        scans = self.messages.get(msgs.SCAN, 0)
+        return f"{scans} scans over {self.duration_s:.2f} s, {total} messages on {len(self.messages)} topics"
+
 
 class _BagOut:
     """A rosbag2 writer with the rollout topics registered, writing ``ros_msgs`` messages."""
@@ -92,13 +98,19 @@ class _BagOut:
         self.writer.write(self.connections[topic], t_ns, msgs.serialize(message))
 
 
+def check_new_bag(path: Path) -> Path:
+    """``path``, refused if it exists: a bag is written into a new folder."""
+    path = Path(path)
+    if path.exists():
+        raise WallfollowError("exists; choose a new folder for the bag", str(path))
+    return path
+
+
 @contextmanager
 def staged_bag(path: Path) -> Iterator[Writer]:
     """A writer of a new rosbag2 folder ``path`` (``path/NAME.mcap``, zstd chunks, + ``metadata.yaml``)
     that appears complete when the block ends, or not at all."""
-    path = Path(path)
-    if path.exists():
-        raise WallfollowError("exists; choose a new folder for the bag", str(path))
+    path = check_new_bag(path)
     staging = path.parent / f".{path.name}.tmp{os.getpid()}"  # the bag's file is named after its folder
     shutil.rmtree(staging, ignore_errors=True)
     try:

@@ -20,7 +20,7 @@ from wallfollow.config import Config
 from wallfollow.run import _kernels
 from wallfollow.run.noise import NoiseAhead
 from wallfollow.run.rundir import save_npz
-from wallfollow.task.encoding import GOOD, HIGH
+from wallfollow.task.encoding import GOOD, HIGH, StateEncoder
 from wallfollow.task.task import ENDS, WallFollowTask, WallFollowTasks
 
 EVAL_SEED_OFFSET = 1_000_003  # evaluation starts never share a stream with training seeds
@@ -145,6 +145,57 @@ def _recorded(tasks: WallFollowTasks, record: tuple[Any, ...], i: int, end: int)
         poses, states, actions, rewards, ENDS[end], steps * tasks.state_s, float(tasks.distance_m[i]),
         classes[1:] == GOOD, classes == HIGH, tasks.state_s,
     )  # fmt: skip
+
+
+class RolloutRecorder:
+    """Rollouts recorded step by step from a task that someone else drives (the viewer, for ``view --bag``).
+
+    An episode cut short (restarted, or still running when the rollouts are asked for) ends with ``""``;
+    one that never took a step is left out.
+    """
+
+    def __init__(self, encoder: StateEncoder, state_s: float) -> None:
+        self.encoder = encoder
+        self.state_s = state_s
+        self.done: list[Rollout] = []
+        self._poses: list[NDArray[np.float64]] = []
+        self._states: list[int] = []
+        self._actions: list[int] = []
+        self._rewards: list[float] = []
+
+    def begin(self, pose: NDArray[np.float64], state: int) -> None:
+        """A new episode from ``pose`` (the one running, if any, ends cut short)."""
+        self._finish("")
+        self._poses, self._states = [np.array(pose, dtype=np.float64)], [int(state)]
+
+    def step(self, action: int, reward: float, pose: NDArray[np.float64], state: int, end: str = "") -> None:
+        """One state transition; a non-empty ``end`` ends the episode."""
+        self._actions.append(int(action))
+        self._rewards.append(float(reward))
+        self._poses.append(np.array(pose, dtype=np.float64))
+        self._states.append(int(state))
+        if end:
+            self._finish(end)
+
+    def rollouts(self) -> list[Rollout]:
+        """The episodes so far, the running one included."""
+        running = self._rollout("") if self._actions else None
+        return self.done + ([running] if running is not None else [])
+
+    def _finish(self, end: str) -> None:
+        if self._actions:
+            self.done.append(self._rollout(end))
+        self._poses, self._states, self._actions, self._rewards = [], [], [], []
+
+    def _rollout(self, end: str) -> Rollout:
+        poses = np.stack(self._poses)
+        st = np.asarray(self._states, dtype=np.int64)
+        classes = self.encoder.reward_classes[st]
+        distance_m = float(np.hypot(*np.diff(poses[:, :2], axis=0).T).sum())
+        return Rollout(
+            poses, st, np.asarray(self._actions, dtype=np.int64), np.asarray(self._rewards), end,
+            len(self._actions) * self.state_s, distance_m, classes[1:] == GOOD, classes == HIGH, self.state_s,
+        )  # fmt: skip
 
 
 def evaluation_starts(
