@@ -507,3 +507,36 @@ def test_view_bag_holds_the_episodes_shown(
     ]
     assert [m["end"] for m in records if m["end"]] == ["time"]  # the second was cut short
     assert len(messages["/scan"]) == 152
+
+
+def test_scan_points_through_the_bags_own_frames_land_on_the_maps_walls(
+    evaluated: tuple[list[Rollout], Path],
+) -> None:
+    """What a viewer of the bag draws: every beam's end, placed by /tf_static, /tf and the scan's angles
+    alone, touches an obstacle cell of /map (within a cell: the ray stops at the cell's edge)."""
+    _, bag = evaluated
+    _, messages, _ = _read(bag)
+    occ = messages["/map"][0][1]
+    grid = occ.data.reshape(occ.info.height, occ.info.width) == 100
+    near_wall = grid.copy()  # obstacle cells grown by one cell
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            near_wall |= np.roll(np.roll(grid, dy, axis=0), dx, axis=1)
+    mount = next(t.transform for t in messages["/tf_static"][0][1].transforms if t.child_frame_id == "laser")
+    mount_yaw = _yaw(mount.rotation)
+    hits = 0
+    for (_, tf), (_, scan) in list(zip(messages["/tf"], messages["/scan"], strict=True))[::7]:
+        robot = tf.transforms[0].transform
+        theta = _yaw(robot.rotation)
+        r = scan.ranges.astype(np.float64)
+        alpha = scan.angle_min + scan.angle_increment * np.arange(r.size) + mount_yaw
+        bx = mount.translation.x + r * np.cos(alpha)  # in base_link
+        by = mount.translation.y + r * np.sin(alpha)
+        mx = robot.translation.x + bx * math.cos(theta) - by * math.sin(theta)  # in map (= odom)
+        my = robot.translation.y + bx * math.sin(theta) + by * math.cos(theta)
+        ix = np.floor((mx - occ.info.origin.position.x) / occ.info.resolution).astype(int)
+        iy = np.floor((my - occ.info.origin.position.y) / occ.info.resolution).astype(int)
+        returned = r < scan.range_max
+        assert near_wall[iy[returned], ix[returned]].all()
+        hits += int(returned.sum())
+    assert hits > 1000
