@@ -33,9 +33,8 @@ from wallfollow.task.encoding import StateEncoder
 from wallfollow.task.task import action_commands, make_world
 
 FloatArray = NDArray[np.float64]
-BAG_VERSION: Literal[8] = (
-    8  # rosbag2 metadata version 8 (Iron and later read it; QoS as a YAML string, as Humble's)
-)
+# rosbag2 metadata version 8: the offered QoS profiles as a YAML string, as Humble's own bags have them.
+BAG_VERSION: Literal[8] = 8
 
 
 @dataclass(frozen=True)
