@@ -26,6 +26,7 @@ from wallfollow.run.bag_replay import LaserMount, ScanGeometry, _mount_of_rotati
 from wallfollow.run.bag_writer import write_rollout_bag
 from wallfollow.run.evaluate import Rollout, evaluate_policy, evaluation_starts
 from wallfollow.run.rundir import save_npz
+from wallfollow.sim.grid import OccupancyGrid
 from wallfollow.sim.laser import LaserSpec
 from wallfollow.sim.maps import load_map
 from wallfollow.sim.world import World
@@ -186,9 +187,14 @@ def test_state_messages_are_the_learners_view(evaluated: tuple[list[Rollout], Pa
 
 
 def test_trace_is_the_steps_cycle_by_cycle_stall_included() -> None:
-    """World.trace from a pose equals World.step from it, bit for bit, through a stall."""
-    world = World(box_grid(4.0, 3.0), 1, laser=LaserSpec())
-    world.set_poses(np.array([1.2, 0.1, 0.3]))  # heading for the east wall
+    """World.trace from a pose equals World.step from it, bit for bit, through a stall on a block that
+    only the body hits (the laser does not see it: a table's legs)."""
+    laser_grid = box_grid(4.0, 3.0)
+    occupied = laser_grid.occupied.copy()
+    occupied[70:90, 160:170] = True  # x 1.2..1.4 m, y -0.6..-0.2 m
+    body_grid = OccupancyGrid(occupied, laser_grid.resolution_m, laser_grid.origin_m)
+    world = World(laser_grid, 1, laser=LaserSpec(), body_grid=body_grid)
+    world.set_poses(np.array([0.4, -0.4, 0.1]))  # heading for the block
     start = world.poses[0]
     commands = np.array([[0.5, 0.0]] * 6 + [[0.1, 0.5]] * 2)
     poses, stalled = world.trace(start, commands, 5)

@@ -212,7 +212,7 @@ class World:
         for k in range(table.shape[0]):
             cmd[0] = table[k]
             for j in range(cycles):
-                _kernels.move(*self._map, p, cmd, self.cycle_s, 1, *self._body, flag)
+                _kernels.move(*self._body_map, p, cmd, self.cycle_s, 1, *self._body, flag)
                 out[k * cycles + j] = p[0]
                 stalled[k * cycles + j] = flag[0]
         return out, stalled
