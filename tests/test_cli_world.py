@@ -193,10 +193,10 @@ def _subparsers() -> dict[str, argparse.ArgumentParser]:
 def test_every_command_runs_the_run_of_its_own_module() -> None:
     commands = _subparsers()
     names = {"world", "bench", "train", "evaluate", "view", "plot", "reproduce", "sweep", "list", "config"}
-    assert set(commands) == names
+    assert set(commands) == names | {"replay-bag", "generate"}
     for name, parser in commands.items():
         module = parser.get_default("command_module")
-        assert module == f"wallfollow.app.commands.{name}"
+        assert module == f"wallfollow.app.commands.{name.replace('-', '_')}"
         assert callable(handler(module)) and handler(module).__module__ == module
 
 

@@ -10,6 +10,7 @@ import sys
 from typing import Any
 
 from wallfollow.app.commands import EXIT_OK
+from wallfollow.run.bag_writer import check_new_bag, write_rollout_bag
 from wallfollow.run.evaluations import EvaluationResult, evaluate_q
 from wallfollow.run.runs import load_policy
 from wallfollow.task.task import END_STALL, END_TIME
@@ -18,6 +19,8 @@ from wallfollow.task.task import END_STALL, END_TIME
 def run(args: argparse.Namespace) -> int:
     cfg, q, q_path = load_policy(args.source, args.config)
     cfg = cfg.at_resolution(args.resolution)
+    if args.bag is not None:
+        check_new_bag(args.bag)  # before the rollouts, not after
     result = evaluate_q(
         cfg, q, q_path, args.world, args.episodes, args.max_s, args.seed, save=not args.no_save
     )
@@ -35,6 +38,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"wrote {where}", file=sys.stderr if args.json else sys.stdout)
     elif not args.no_save:
         print(f"not saved: {q_path} is not a snapshot in a run directory's q/", file=sys.stderr)
+    if args.bag is not None:
+        bag = write_rollout_bag(args.bag, cfg, args.world, result.rollouts)
+        print(f"wrote {bag.path}: {bag.describe()}", file=sys.stderr if args.json else sys.stdout)
     return EXIT_OK
 
 
