@@ -15,7 +15,7 @@ from numba import njit
 SARSA_LAMBDA, TRUE_ONLINE_SARSA, Q_LEARNING, WATKINS_Q, EXPECTED_SARSA, COUNT_ONLY = range(6)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def act_one(q: np.ndarray, n: int, state: int, epsilon: float, u0: float, u1: float) -> int:
     """Learner n's action in ``state`` from two uniforms in [0, 1): a uniformly random action from u1
     when u0 < epsilon, else the greedy action, ties broken uniformly by u1."""
@@ -71,21 +71,21 @@ def epsilon_greedy(
 # 1 - alpha for a dutch one (agent/traces.py), so the kernels need no code for the trace kind.
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _scale(e: np.ndarray, n: int, factor: float) -> None:
     for x in range(e.shape[1]):
         for y in range(e.shape[2]):
             e[n, x, y] *= factor
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _add_scaled(q: np.ndarray, e: np.ndarray, n: int, step: float) -> None:
     for x in range(q.shape[1]):
         for y in range(q.shape[2]):
             q[n, x, y] += step * e[n, x, y]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _max(q: np.ndarray, n: int, s: int) -> float:
     """max_b Q(s, b) of learner n (a loop: the same number as ``ndarray.max``, and quicker to compile)."""
     best = q[n, s, 0]
@@ -95,7 +95,7 @@ def _max(q: np.ndarray, n: int, s: int) -> float:
     return best
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _expected(q: np.ndarray, n: int, s2: int, epsilon: float) -> float:
     """sum_b pi(b | s2) Q(s2, b) for the epsilon-greedy policy of :func:`act_one` (ties share its greedy
     mass equally)."""

@@ -40,6 +40,7 @@ from wallfollow.sim import _kernels as sim_kernels
 from wallfollow.task import _kernels as task_kernels
 
 NEED_UNIFORMS, NEED_NOISE, NEED_TIE = -1, -2, -3  # events; an ended episode returns its end code (> 0)
+STEP, UPDATE, FIRST = 0, 1, 2  # where a learner is in its loop (``learn``)
 
 # --- a numba cache keyed on this file and every package module it imports --------------------------------
 
@@ -117,9 +118,11 @@ def _kernel(fn: Any) -> Any:
 
 
 # --- one robot's step by the task's rules ---------------------------------------------------------------
-# The helpers are compiled functions of their own, not inlined: each is compiled once and shared by both
-# loops, which keeps the cold compile short. ``noise is None`` (a noise-free laser) is decided when numba
-# compiles, so the noisy branch is not even compiled for the fast path.
+# Compile time: numba compiles every jitted function a kernel calls as a library of its own and then
+# optimizes the kernel together with everything it links, so each entry point pays for the simulator's
+# code again; inlining at numba's level costs typing instead. The step is inlined into the two loops (the
+# faster code), the rules and updates are shared compiled functions, and ``noise is None`` (a noise-free
+# laser) is decided when numba compiles, so the noisy branch is not even compiled for the fast path.
 
 
 @_kernel
@@ -140,7 +143,7 @@ def _noisy_classes(
         out_row[r] = 0 if mins[r] < low_m else (2 if mins[r] > high_m else 1)
 
 
-@_kernel
+@njit(inline="always")
 def _step(
     task: tuple[Any, ...], n: int, a: int, noise: np.ndarray | None, scratch: tuple[Any, ...]
 ) -> tuple[int, float, int]:
@@ -196,17 +199,19 @@ def learn(
 
     ``task`` is ``WallFollowTasks.kernel_args()``; ``learner`` = (update code, (Q, traces, Q_old, visits),
     (alpha, gamma, decay, keep)); ``behaviour`` = (uniforms (L, block, 2), pairs used (L,)); ``episode`` =
-    (state, action, epsilon, return, step pending, its state, reward and end code), per learner;
+    (state, action, epsilon, return, phase, and the last step's next state, reward and end code), per
+    learner, the phase ``FIRST`` at an episode's start (its first action is due), then ``STEP`` and ``UPDATE``
+    (the step is done; its next action and the update are due) in turn;
     ``noise`` = (rows drawn, rows read, noise (L, rows, beams)), None for a noise-free laser.
     """
     code, (q, e, q_old, visits), params = learner
     uniforms, used = behaviour
-    s, a, eps, ret, pending, p_state, p_reward, p_end = episode
+    s, a, eps, ret, phase, p_state, p_reward, p_end = episode
     scratch = _scratch(task)
     for j in range(learners.shape[0]):
         n = learners[j]
         while True:
-            if not pending[n]:  # the step; kept while its next action waits for uniforms
+            if phase[n] == STEP:  # the step; its outcome kept while the next action waits for uniforms
                 if noise is None:
                     p_state[n], p_reward[n], p_end[n] = _step(task, n, a[n], None, scratch)
                 else:
@@ -216,21 +221,25 @@ def learn(
                         break
                     p_state[n], p_reward[n], p_end[n] = _step(task, n, a[n], rows[n, read[n]], scratch)
                     read[n] += 1
-                pending[n] = True
+                phase[n] = UPDATE
             k = used[n]
             if k >= uniforms.shape[1]:
                 status[j] = NEED_UNIFORMS
                 break
             used[n] = k + 1
-            s2, r, end = p_state[n], p_reward[n], p_end[n]
+            first = phase[n] == FIRST  # the episode's first action, in its first state
+            s2, r, end = (s[n], 0.0, 0) if first else (p_state[n], p_reward[n], p_end[n])
             a2 = agent_kernels.act_one(q, n, s2, eps[n], uniforms[n, k, 0], uniforms[n, k, 1])
+            phase[n] = STEP
+            if first:
+                a[n] = a2
+                continue
             terminal = end == task_kernels.STALL or end == task_kernels.LOST_WALL
             agent_kernels.update_one(
                 code, q, e, q_old, visits, n, s[n], a[n], r, s2, a2, terminal, eps[n], params
             )
             ret[n] += r
             s[n], a[n] = s2, a2  # easy to overlook
-            pending[n] = False
             if end != task_kernels.RUNNING:
                 status[j] = end
                 break

@@ -201,9 +201,17 @@ class _Learners:
         self.s, self.a = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)  # state, next action
         self.stage = np.full(n, -1, dtype=np.int64)  # -1: not in an episode
         self.eps, self.ret, self.starts = np.zeros(n), np.zeros(n), np.zeros((n, 3))
-        # A step whose next action waits for uniforms: pending, its next state, reward and end code.
-        steps = (np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.int64), np.zeros(n), np.zeros(n, np.int64))
-        self.episode = (self.s, self.a, self.eps, self.ret, *steps)  # as the compiled loop takes them
+        # Where each learner is in the compiled loop; the outcome of a step whose update waits for uniforms.
+        self.phase = np.zeros(n, dtype=np.int64)
+        steps = (np.zeros(n, dtype=np.int64), np.zeros(n), np.zeros(n, np.int64))
+        self.episode = (
+            self.s,
+            self.a,
+            self.eps,
+            self.ret,
+            self.phase,
+            *steps,
+        )  # as the compiled loop takes them
         self.noise = NoiseAhead(n, self.cfg.laser.beams, self.cfg.laser.noise_std_m)
         for i, ck in enumerate(resumes):
             if ck is not None:
@@ -229,8 +237,8 @@ class _Learners:
                 self.starts[idx] = [self._start_pose(i, k, task) for i in idx.tolist()]
                 self.s[idx] = task.reset(idx, self.rngs, self.starts[idx])
                 self.agent.begin_episode(idx)  # traces <- 0
-                self.behaviour.restart(idx)
-                self.a[idx] = self.behaviour.act(self.agent.q, idx, self.s[idx], self.eps[idx], self.rngs)
+                self.behaviour.restart(idx)  # the first action draws a fresh block of uniforms
+                self.phase[idx] = _kernels.FIRST
                 self.ret[idx] = 0.0
 
     def _start_pose(self, i: int, k: int, task: WallFollowTasks) -> NDArray[np.float64]:

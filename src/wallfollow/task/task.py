@@ -190,7 +190,11 @@ class WallFollowTasks:
         if self._noisy:
             scans = self.world.scan([rngs[i] for i in robots.tolist()], robots)
             return self.encoder.encode(self.regions.classify_ranges(scans, self.world.laser.bearings_deg))
-        return self.encoder.encode(self.world.classify(self.regions, robots)[robots])
+        # A step of no cycles only senses: the kernel of the steps, so there is one less to compile.
+        _, classes = self.world.step_classify(
+            Commands(self.commands), 0, self.regions, copy=False, robots=robots
+        )
+        return self.encoder.encode(classes[robots])
 
     def reset(
         self,
