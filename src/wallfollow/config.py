@@ -21,7 +21,8 @@ from typing import Any
 import tomli_w
 
 from wallfollow.errors import WallfollowError
-from wallfollow.sim.maps import BUILTIN_WORLDS, resolve_world
+from wallfollow.sim.floorplan import TEST_SEED_MIN
+from wallfollow.sim.maps import GENERATED_PREFIX, is_world_file, resolve_world
 
 BUILTIN_CONFIGS = ("paper", "robust")
 
@@ -119,6 +120,11 @@ START_KINDS = ("sampled", "failure_replay")
 class StageConfig:
     """One stage of the curriculum.
 
+    ``world = "generated:SEEDS"`` (seeds as for ``--seeds``: ``0-99``, ``0,3,7``) trains on the floor-plan
+    generator's buildings, a map per ``episodes / len(SEEDS)`` episodes: validation turns the stage into one
+    stage per map, named ``NAME:SEED``, each with the same settings (a failure-replay stage probes each map
+    on entering it). Generator seeds from 1000000 up are the test set and refused.
+
     ``starts = "failure_replay"`` is the paper's future-work idea: when a learner enters the stage, its
     greedy policy runs ``replay_probes`` probe episodes (at most ``replay_probe_s`` each) from sampled
     starts in the stage's world, and the pose ``replay_before_s`` before each stall or wall loss becomes
@@ -126,7 +132,7 @@ class StageConfig:
     """
 
     name: str = "small_room"
-    world: str = "small_room"  # a built-in world name or a path to a Stage world file
+    world: str = "small_room"  # a built-in world name, a path to a Stage world file, or generated:SEEDS
     episodes: int = 600
     epsilon: float = 0.1  # at the stage's start; 0 = greedy
     max_episode_s: float = 60.0  # simulated time cap of one episode (truncation)
@@ -176,7 +182,8 @@ def _check(ok: bool, key: str, message: str) -> None:
 
 
 def validate(cfg: Config) -> Config:
-    """Raise WallfollowError naming the key of the first out-of-range value; return ``cfg``."""
+    """Raise WallfollowError naming the key of the first out-of-range value; return ``cfg`` with every
+    ``generated:SEEDS`` stage of several maps expanded into one stage per map."""
     a, e, enc = cfg.agent, cfg.episode, cfg.encoder
     known = ", ".join(ALGORITHMS)
     _check(a.algorithm in ALGORITHMS, "agent.algorithm", f"must be one of {known}, got {a.algorithm!r}")
@@ -239,11 +246,49 @@ def validate(cfg: Config) -> Config:
         _check(st.replay_probes >= 1, f"stages.{i}.replay_probes", f"must be >= 1, got {st.replay_probes}")
         _check(st.replay_probe_s > 0, f"stages.{i}.replay_probe_s", "must be positive")
         _check(st.replay_before_s >= 0, f"stages.{i}.replay_before_s", "must be >= 0")
+        if _generated_seeds(st, f"stages.{i}") is not None:
+            continue
         try:
             resolve_world(st.world)
         except WallfollowError as exc:
             raise WallfollowError(exc.message, f"stages.{i}.world") from None
-    return cfg
+    return _expand_generated(cfg)
+
+
+def _generated_seeds(st: StageConfig, key: str) -> list[int] | None:
+    """The generator seeds of a ``generated:SEEDS`` stage (None for any other world), checked."""
+    if not st.world.startswith(GENERATED_PREFIX):
+        return None
+    spec = st.world[len(GENERATED_PREFIX) :]
+    try:
+        seeds = parse_seeds(spec)
+    except WallfollowError:
+        raise WallfollowError(
+            f"{st.world!r}: write generated:SEEDS, e.g. generated:0-99", f"{key}.world"
+        ) from None
+    _check(seeds[-1] < TEST_SEED_MIN, f"{key}.world", f"seeds from {TEST_SEED_MIN} up are the test set")
+    _check(
+        st.episodes % len(seeds) == 0,
+        f"{key}.episodes",
+        f"{st.episodes} episodes do not split evenly over {len(seeds)} generated maps",
+    )
+    return seeds
+
+
+def _expand_generated(cfg: Config) -> Config:
+    """Each ``generated:SEEDS`` stage of several maps as one stage per map (a single map stays as it is)."""
+    stages: list[StageConfig] = []
+    for st in cfg.stages:
+        seeds = _generated_seeds(st, "stages")
+        if seeds is None or len(seeds) == 1:
+            stages.append(st)
+            continue
+        each = st.episodes // len(seeds)
+        stages += [
+            dataclasses.replace(st, name=f"{st.name}:{s}", world=f"{GENERATED_PREFIX}{s}", episodes=each)
+            for s in seeds
+        ]
+    return cfg if len(stages) == len(cfg.stages) else dataclasses.replace(cfg, stages=tuple(stages))
 
 
 # --- TOML <-> dataclasses ------------------------------------------------------------------------------
@@ -327,12 +372,7 @@ def from_toml_text(text: str, where: str, base_dir: Path | None = None) -> Confi
     if base_dir is not None and isinstance(data.get("stages"), list):
         for st in data["stages"]:
             w = st.get("world") if isinstance(st, dict) else None
-            if (
-                isinstance(w, str)
-                and w not in BUILTIN_WORLDS
-                and "\x00" not in w
-                and not Path(w).is_absolute()
-            ):
+            if isinstance(w, str) and is_world_file(w) and "\x00" not in w and not Path(w).is_absolute():
                 st["world"] = str((base_dir / w).resolve())  # (a NUL byte is left for validate to refuse)
     try:
         return validate(_from_dict(Config, data))
@@ -398,7 +438,7 @@ def apply_overrides(cfg: Config, overrides: list[str]) -> Config:
         node[last] = _parse_value(raw.strip())
     for st in data["stages"]:  # a relative world path is relative to where the user typed it
         w = st.get("world") if isinstance(st, dict) else None
-        if isinstance(w, str) and w not in BUILTIN_WORLDS and Path(w).is_file() and not Path(w).is_absolute():
+        if isinstance(w, str) and is_world_file(w) and Path(w).is_file() and not Path(w).is_absolute():
             st["world"] = str(Path(w).resolve())
     return validate(_from_dict(Config, data))
 
