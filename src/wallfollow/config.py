@@ -22,7 +22,13 @@ from typing import Any
 import tomli_w
 
 from wallfollow.errors import WallfollowError
-from wallfollow.sim.maps import BUILTIN_WORLDS, MAX_RESOLUTION_M, resolve_world
+from wallfollow.sim.floorplan import TEST_SEED_MIN
+from wallfollow.sim.maps import (
+    GENERATED_PREFIX,
+    MAX_RESOLUTION_M,
+    is_world_file,
+    resolve_world,
+)
 
 BUILTIN_CONFIGS = ("paper", "robust")
 MAX_SEEDS = 100_000  # seeds one spec may name (a lockstep run takes at most 10,000 of them)
@@ -121,6 +127,11 @@ START_KINDS = ("sampled", "failure_replay")
 class StageConfig:
     """One stage of the curriculum.
 
+    ``world = "generated:SEEDS"`` (seeds as for ``--seeds``: ``0-99``, ``0,3,7``) trains on the floor-plan
+    generator's buildings, a map per ``episodes / len(SEEDS)`` episodes: validation turns the stage into one
+    stage per map, named ``NAME:SEED``, each with the same settings (a failure-replay stage probes each map
+    on entering it). Generator seeds from 1000000 up are the test set and refused.
+
     ``starts = "failure_replay"`` is the paper's future-work idea: when a learner enters the stage, its
     greedy policy runs ``replay_probes`` probe episodes (at most ``replay_probe_s`` each) from sampled
     starts in the stage's world, and the pose ``replay_before_s`` before each stall or wall loss becomes
@@ -128,7 +139,7 @@ class StageConfig:
     """
 
     name: str = "small_room"
-    world: str = "small_room"  # a built-in world name, a Stage world file or a map_server YAML
+    world: str = "small_room"  # built-in name, Stage world file, map_server YAML or generated:SEEDS
     episodes: int = 600
     epsilon: float = 0.1  # at the stage's start; 0 = greedy
     max_episode_s: float = 60.0  # simulated time cap of one episode (truncation)
@@ -223,7 +234,8 @@ def _name(name: str, key: str) -> None:
 
 
 def validate(cfg: Config) -> Config:
-    """Raise WallfollowError naming the key of the first out-of-range value; return ``cfg``."""
+    """Raise WallfollowError naming the key of the first out-of-range value; return ``cfg`` with every
+    ``generated:SEEDS`` stage of several maps expanded into one stage per map."""
     _name(cfg.name, "name")
     _validate_agent(cfg.agent, cfg.encoder)
     _validate_episode(cfg.episode)
@@ -241,7 +253,7 @@ def validate(cfg: Config) -> Config:
     _check(
         total <= MAX_EPISODES, "stages", f"{total:,} episodes in all, more than the limit of {MAX_EPISODES:,}"
     )
-    return cfg
+    return _expand_generated(cfg)
 
 
 def _validate_agent(a: AgentConfig, enc: EncoderConfig) -> None:
@@ -335,10 +347,48 @@ def _validate_stage(st: StageConfig, key: str, state_s: float) -> None:
     _range(st.replay_probe_s, state_s, MAX_EPISODE_S, f"{key}.replay_probe_s", unit=" s")
     _range(st.replay_before_s, 0, MAX_EPISODE_S, f"{key}.replay_before_s", unit=" s")
     _check_resolution(st.resolution_m, f"{key}.resolution_m")
+    if _generated_seeds(st, key) is not None:
+        return
     try:
         resolve_world(st.world)
     except WallfollowError as exc:
         raise WallfollowError(exc.message, f"{key}.world") from None
+
+
+def _generated_seeds(st: StageConfig, key: str) -> list[int] | None:
+    """The generator seeds of a ``generated:SEEDS`` stage (None for any other world), checked."""
+    if not st.world.startswith(GENERATED_PREFIX):
+        return None
+    spec = st.world[len(GENERATED_PREFIX) :]
+    try:
+        seeds = parse_seeds(spec)
+    except WallfollowError:
+        raise WallfollowError(
+            f"{st.world!r}: write generated:SEEDS, e.g. generated:0-99", f"{key}.world"
+        ) from None
+    _check(seeds[-1] < TEST_SEED_MIN, f"{key}.world", f"seeds from {TEST_SEED_MIN} up are the test set")
+    _check(
+        st.episodes % len(seeds) == 0,
+        f"{key}.episodes",
+        f"{st.episodes} episodes do not split evenly over {len(seeds)} generated maps",
+    )
+    return seeds
+
+
+def _expand_generated(cfg: Config) -> Config:
+    """Each ``generated:SEEDS`` stage of several maps as one stage per map (a single map stays as it is)."""
+    stages: list[StageConfig] = []
+    for st in cfg.stages:
+        seeds = _generated_seeds(st, "stages")
+        if seeds is None or len(seeds) == 1:
+            stages.append(st)
+            continue
+        each = st.episodes // len(seeds)
+        stages += [
+            dataclasses.replace(st, name=f"{st.name}-{s}", world=f"{GENERATED_PREFIX}{s}", episodes=each)
+            for s in seeds
+        ]
+    return cfg if len(stages) == len(cfg.stages) else dataclasses.replace(cfg, stages=tuple(stages))
 
 
 # --- TOML <-> dataclasses ------------------------------------------------------------------------------
@@ -431,12 +481,7 @@ def from_toml_text(text: str, where: str, base_dir: Path | None = None) -> Confi
     if base_dir is not None and isinstance(data.get("stages"), list):
         for st in data["stages"]:
             w = st.get("world") if isinstance(st, dict) else None
-            if (
-                isinstance(w, str)
-                and w not in BUILTIN_WORLDS
-                and "\x00" not in w
-                and not Path(w).is_absolute()
-            ):
+            if isinstance(w, str) and is_world_file(w) and "\x00" not in w and not Path(w).is_absolute():
                 st["world"] = str((base_dir / w).resolve())  # (a NUL byte is left for validate to refuse)
     try:
         return validate(_from_dict(Config, data))
@@ -502,7 +547,7 @@ def apply_overrides(cfg: Config, overrides: list[str]) -> Config:
         node[last] = _parse_value(raw.strip())
     for st in data["stages"]:  # a relative world path is relative to where the user typed it
         w = st.get("world") if isinstance(st, dict) else None
-        if isinstance(w, str) and w not in BUILTIN_WORLDS and Path(w).is_file() and not Path(w).is_absolute():
+        if isinstance(w, str) and is_world_file(w) and Path(w).is_file() and not Path(w).is_absolute():
             st["world"] = str(Path(w).resolve())
     return validate(_from_dict(Config, data))
 
