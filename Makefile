@@ -25,7 +25,7 @@ pytest: $(STAMP)
 	$(BIN)/pytest
 
 reproduce: $(STAMP)
-	$(BIN)/wallfollow reproduce
+	$(BIN)/wallfollow reproduce --force
 
 bench: $(STAMP)
 	$(BIN)/wallfollow bench --json

@@ -25,10 +25,11 @@ from typing import Any
 import numpy as np
 from PIL import Image
 
+import wallfollow
 from wallfollow.app.env import WallFollowEnv, WallFollowVectorEnv
 from wallfollow.config import apply_overrides, load_config
 from wallfollow.run import runs
-from wallfollow.run.folders import FolderLock, write_marker
+from wallfollow.run.folders import FolderLock, claim_folder, write_marker
 
 TINY = ["stages.0.episodes=2", "stages.1.episodes=1", "stages.1.max_episode_s=10"]
 
@@ -113,6 +114,19 @@ def _home(tmp: Path) -> None:
 
 def _a_file(tmp: Path) -> None:
     (tmp / "afile").write_text("keep\n", encoding="utf-8")
+
+
+def _old_reproduce(tmp: Path) -> None:
+    (tmp / "rep").mkdir()
+    write_marker(tmp / "rep", "reproduce", "reproduce")
+    (tmp / "rep" / "report.md").write_text("an older report\n", encoding="utf-8")
+
+
+def _held_sweep(tmp: Path) -> FolderLock:
+    return claim_folder(tmp / "sweep", "sweep", "sweep")  # as a sweep still running would hold it
+
+
+SWEEP_FILE = str(Path(wallfollow.__file__).parent / "configs" / "sweeps" / "gamma_lambda.toml")
 
 
 def _q_npz(tmp: Path) -> None:
@@ -200,6 +214,30 @@ CASES = [
         ("train", "--resume", "{tmp}/run", "--set", "agent.alpha=0.2"),
         "drop --set",
         a_run,
+    ),
+    Case(
+        "reproduce --out an existing output",
+        ("reproduce", "--out", "{tmp}/rep", "--quiet"),
+        "exists; use --force to replace it whole",
+        _old_reproduce,
+    ),
+    Case(
+        "reproduce --force on a folder wallfollow did not make",
+        ("reproduce", "--out", "{tmp}/thesis", "--force", "--quiet"),
+        "not a folder wallfollow made",
+        _thesis,
+    ),
+    Case(
+        "sweep into a folder that is not a sweep's",
+        ("sweep", SWEEP_FILE, "--out", "{tmp}/thesis", "--quiet"),
+        "not a sweep output wallfollow made",
+        _thesis,
+    ),
+    Case(
+        "sweep on an output another sweep writes",
+        ("sweep", SWEEP_FILE, "--out", "{tmp}/sweep", "--quiet"),
+        "is being written by another wallfollow process (pid",
+        _held_sweep,
     ),
     # --- limits: nothing unbounded -------------------------------------------------------------------
     Case(

@@ -61,7 +61,9 @@ def test_force_replaces_a_marked_folder_whole(tmp_path: Path) -> None:
     out = tmp_path / "run"
     create_staged(out, "run", "train", force=False, fill=_fill("old")).release()
     (out / "stray.txt").write_text("from the old run", encoding="utf-8")
-    with pytest.raises(WallfollowError, match="exists; use --resume to continue it or --force"):
+    with pytest.raises(
+        WallfollowError, match="exists; use --resume to continue it or use --force to replace it whole"
+    ):
         create_staged(out, "run", "train", force=False, fill=_fill("new"))
     create_staged(out, "run", "train", force=True, fill=_fill("new")).release()
     assert (out / "data.txt").read_text() == "new"

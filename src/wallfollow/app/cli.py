@@ -272,6 +272,11 @@ def _add_reproduce(subparsers: Subparsers) -> None:
     )
     p.add_argument("--seeds", type=_positive_int, default=10, help="training seeds per config (default 10)")
     p.add_argument("--out", type=Path, default=Path("runs/reproduce"), help="output folder")
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="replace an existing output folder wallfollow made, whole, once the new one is complete",
+    )
     p.add_argument("--jobs", type=_positive_int, default=None, help="processes (default: CPU count)")
     p.add_argument("--configs", default="paper,robust", help="comma-separated configs (default both)")
     p.add_argument(

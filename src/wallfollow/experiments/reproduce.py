@@ -27,6 +27,7 @@ from wallfollow.experiments.beyond import IDEA_NAMES, beyond_section, run_beyond
 from wallfollow.experiments.reproduce_report import write_report
 from wallfollow.experiments.runner import Report, progress_bar, run_all
 from wallfollow.experiments.trial import EvalPoint, TrialSpec, run_trial
+from wallfollow.run.folders import create_staged
 
 CONFIGS = ("paper", "robust")
 DEFAULT_CAPS_S = {"small_room": 120.0, "office": 300.0, "hospital": 300.0}
@@ -120,9 +121,14 @@ def reproduce(
     show_progress: bool = True,
     beyond: Sequence[str] = (),
     beyond_seeds: int | None = None,
+    force: bool = False,
 ) -> Path:
     """Every trial, then (``beyond``: names of ideas in ``beyond.IDEAS``) their sweeps, then the report;
-    returns the report's path."""
+    returns the report's path.
+
+    ``out`` is built whole under a temporary name and renamed into place once the report is written; an
+    existing ``out`` is refused unless ``force`` and wallfollow made it, and then replaced whole, never
+    merged (``run/folders.py``)."""
     evals = evals if evals is not None else EvalSpec()
     jobs = jobs if jobs is not None else (os.cpu_count() or 1)
     unknown = [name for name in beyond if name not in IDEA_NAMES]
@@ -131,6 +137,27 @@ def reproduce(
     cfgs = {name: resolve_config(name, overrides, 0) for name in configs}
     for cfg in cfgs.values():
         check_plan(cfg)
+
+    def build(staging: Path) -> None:
+        _reproduce_into(staging, cfgs, seeds, jobs, overrides, evals, show_progress, beyond, beyond_seeds)
+
+    create_staged(Path(out), "reproduce", "reproduce", force, build).release()
+    return Path(out) / "report.md"
+
+
+def _reproduce_into(
+    out: Path,
+    cfgs: dict[str, Config],
+    seeds: int,
+    jobs: int,
+    overrides: Sequence[str],
+    evals: EvalSpec,
+    show_progress: bool,
+    beyond: Sequence[str],
+    beyond_seeds: int | None,
+) -> Path:
+    """The trials, sweeps and report of :func:`reproduce`, written into ``out`` (its staging folder)."""
+    configs = list(cfgs)
     trials = plan_trials(out, cfgs, seeds, evals, jobs)
     results: list[dict[str, Any]] = []
     with progress_bar("reproduce", sum(t.trial.units for t in trials), "episode", show_progress) as bar:

@@ -32,6 +32,7 @@ from wallfollow.experiments.sweep_report import write_sweep_report
 from wallfollow.experiments.sweepfile import Sweep, load_sweep, slugify
 from wallfollow.experiments.trial import EvalPoint, TrialSpec, run_trial
 from wallfollow.run.checkpoint import config_sha256
+from wallfollow.run.folders import claim_folder, release_claim
 from wallfollow.run.metrics import json_safe
 from wallfollow.run.rundir import atomic_write_text
 
@@ -177,8 +178,19 @@ def run_sweep(
 ) -> SweepResult:
     """Run every trial not yet done into ``out``, aggregate, and (``report``) write sweep.md, sweep.json and
     the figures. ``force`` reruns seeds whose result.json was made with another config or evaluation
-    (without it they are refused); seeds already done with the same config are never rerun."""
+    (without it they are refused); seeds already done with the same config are never rerun. ``out`` is
+    marked as a sweep's and locked by this process while it runs (``run/folders.py``)."""
     out = Path(out)
+    lock = claim_folder(out, "sweep", "sweep", legacy_files=("sweep.json",))
+    try:
+        return _run_claimed(sweep, out, backend, jobs, show_progress, force, report)
+    finally:
+        release_claim(lock)
+
+
+def _run_claimed(
+    sweep: Sweep, out: Path, backend: str, jobs: int | None, show_progress: bool, force: bool, report: bool
+) -> SweepResult:
     specs, done = plan_trials(sweep, out, force)
     by_key = {(r["base"], r["variant"], r["seed"]): r for r in done}
     total = sum(s.trial.units for s in specs)

@@ -21,7 +21,7 @@ import json
 import os
 import re
 import shutil
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -45,14 +45,19 @@ def read_marker(folder: Path) -> dict[str, Any] | None:
 
 
 def write_marker(folder: Path, kind: str, by: str) -> None:
-    """Mark ``folder`` (not yet in place, so no atomic rename is needed) as made by command ``by``."""
+    """Mark ``folder`` as made by command ``by`` (atomically: a folder in use may be marked late)."""
     if kind not in KINDS:
         raise ValueError(f"unknown folder kind {kind!r}")
     text = json.dumps({"kind": kind, "by": by, "wallfollow": __version__}, indent=2)  # times: meta.json
-    with open(Path(folder) / MARKER_NAME, "w", encoding="utf-8") as f:
-        f.write(text + "\n")
-        f.flush()
-        os.fsync(f.fileno())
+    tmp = Path(folder) / f"{MARKER_NAME}.tmp{os.getpid()}"
+    try:
+        with open(tmp, "w", encoding="utf-8") as f:
+            f.write(text + "\n")
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, Path(folder) / MARKER_NAME)
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 class FolderLock:
@@ -61,6 +66,7 @@ class FolderLock:
     def __init__(self, folder: Path, fd: int) -> None:
         self.folder = Path(folder)
         self._fd = fd
+        self.created = False  # claim_folder made the folder (release_claim removes it if still empty)
 
     @classmethod
     def take(cls, folder: Path, by: str) -> FolderLock:
@@ -121,8 +127,10 @@ def refuse_special(path: Path) -> None:
 
 def _refuse_existing(path: Path, force: bool) -> None:
     """``path`` exists and is not empty: refuse it unless ``force`` and it is a folder wallfollow made."""
-    if not force and read_marker(path) is not None:
-        raise WallfollowError("exists; use --resume to continue it or --force to replace it", str(path))
+    marker = read_marker(path)
+    if not force and marker is not None:
+        resume = "use --resume to continue it or " if marker["kind"] in ("run", "seeds") else ""
+        raise WallfollowError(f"exists; {resume}use --force to replace it whole", str(path))
     if not force:
         raise WallfollowError("exists and is not a folder wallfollow made; choose another --out", str(path))
     if path.is_symlink() or not path.is_dir():
@@ -174,19 +182,76 @@ def remove_temp_files(folder: Path) -> list[Path]:
     return removed
 
 
+def claim_folder(path: Path, kind: str, by: str, legacy_files: Sequence[str] = ()) -> FolderLock:
+    """Lock a folder that accumulates work (a sweep's output) for this process: created and marked
+    ``kind`` if new or empty; an existing one must be marked ``kind`` (or hold one of ``legacy_files``:
+    made by a wallfollow from before markers, and marked now). A killed writer's temp files are removed."""
+    path = Path(path)
+    refuse_special(path)
+    if path.is_symlink() or (path.exists() and not path.is_dir()):
+        raise WallfollowError(
+            f"is a {'symbolic link' if path.is_symlink() else 'file'}, not a folder", str(path)
+        )
+    existed = path.exists()
+    path.mkdir(parents=True, exist_ok=True)
+    marker = read_marker(path)
+    if marker is not None and marker["kind"] != kind:
+        raise WallfollowError(
+            f"holds a wallfollow {marker['kind']}, not a {kind}; choose another --out", str(path)
+        )
+    legacy = any((path / name).exists() for name in legacy_files)
+    if marker is None and not legacy and any(p.name != LOCK_NAME for p in path.iterdir()):
+        raise WallfollowError(
+            f"exists and is not a {kind} output wallfollow made; choose another --out", str(path)
+        )
+    lock = FolderLock.take(path, by)
+    try:
+        if marker is None:
+            write_marker(path, kind, by)
+        remove_temp_files(path)
+    except BaseException:
+        lock.release()
+        raise
+    lock.created = not existed
+    return lock
+
+
+def release_claim(lock: FolderLock) -> None:
+    """Release a ``claim_folder`` lock; a folder the claim made that holds nothing else (the work failed
+    before it wrote anything) is removed, so that a refused command leaves no trace."""
+    only_ours = lock.created and {p.name for p in lock.folder.iterdir()} <= {MARKER_NAME, LOCK_NAME}
+    if only_ours:
+        shutil.rmtree(lock.folder, ignore_errors=True)
+    lock.release()
+
+
 def create_staged(
     path: Path, kind: str, by: str, force: bool, fill: Callable[[Path], None] | None = None
 ) -> FolderLock:
     """Create folder ``path`` complete, marked ``kind`` and locked by this process (the lock is returned).
 
-    ``fill(staging)`` writes its contents under the temporary name. An existing empty folder is replaced;
-    a non-empty one is refused unless ``force`` and marked, then swapped out and deleted afterwards.
-    On any failure the staging folder is removed and whatever was at ``path`` is left as it was.
+    ``fill(staging)`` writes its contents under the temporary name (it may take hours: a reproduce). An
+    existing empty folder is replaced; a non-empty one is refused unless ``force`` and marked, and then
+    locked from the start (so that no other process writes it meanwhile), swapped out once the new one
+    is complete, and deleted. On any failure the staging folder is removed and whatever was at ``path``
+    is left as it was.
     """
     path = Path(path)
     refuse_special(path)
-    if path.exists() and not _is_empty_dir(path):
+    old = None  # the lock of the folder to replace, held until it is swapped out
+    if path.is_symlink() or (path.exists() and not _is_empty_dir(path)):
         _refuse_existing(path, force)
+        old = FolderLock.take(path, by)  # refused while another process writes it
+    try:
+        return _build(path, kind, by, fill, old)
+    finally:
+        if old is not None:
+            old.release()
+
+
+def _build(
+    path: Path, kind: str, by: str, fill: Callable[[Path], None] | None, old: FolderLock | None
+) -> FolderLock:
     path.parent.mkdir(parents=True, exist_ok=True)
     remove_leftovers(path)
     staging = path.with_name(f".{path.name}.new{os.getpid()}")
@@ -202,7 +267,7 @@ def create_staged(
         write_marker(staging, kind, by)
         if fill is not None:
             fill(staging)
-        _place(staging, path, force, by)
+        _place(staging, path, old is not None)
         lock.folder = path
         _fsync_dir(path.parent)
         return lock
@@ -223,27 +288,25 @@ def _is_empty_dir(path: Path) -> bool:
         return False
 
 
-def _place(staging: Path, path: Path, force: bool, by: str) -> None:
-    """Rename ``staging`` to ``path``: onto nothing or an empty folder atomically, else (``force``) by
-    renaming the old folder aside first and deleting it once the new one is in."""
-    try:
-        os.replace(staging, path)
-        return
-    except OSError as exc:
-        if exc.errno not in _NOT_EMPTY:
-            raise
-    _refuse_existing(path, force)  # another writer may have made it since we looked
-    old_lock = FolderLock.take(path, by)  # refused while another process writes it
-    aside = path.with_name(f".{path.name}.old{os.getpid()}")
-    try:
-        os.rename(path, aside)
+def _place(staging: Path, path: Path, replacing: bool) -> None:
+    """Rename ``staging`` to ``path``: onto nothing or an empty folder atomically; when ``replacing`` (the
+    caller holds the old folder's lock), by renaming the old folder aside first and deleting it once the
+    new one is in."""
+    if not replacing:
         try:
-            os.rename(staging, path)
-        except OSError:
-            os.rename(aside, path)  # put the old folder back
-            raise
-    finally:
-        old_lock.release()
+            os.replace(staging, path)
+            return
+        except OSError as exc:
+            if exc.errno not in _NOT_EMPTY:
+                raise
+        _refuse_existing(path, force=False)  # another writer made it while this one was building
+    aside = path.with_name(f".{path.name}.old{os.getpid()}")
+    os.rename(path, aside)
+    try:
+        os.rename(staging, path)
+    except OSError:
+        os.rename(aside, path)  # put the old folder back
+        raise
     shutil.rmtree(aside, ignore_errors=True)  # a remnant is removed by the next writer
 
 

@@ -29,6 +29,7 @@ def run(args: argparse.Namespace) -> int:
         show_progress=not args.quiet,
         beyond=beyond,
         beyond_seeds=args.beyond_seeds,
+        force=args.force,
     )
     print(f"wrote {report} in {time.perf_counter() - t0:.0f} s")
     return EXIT_OK
