@@ -119,7 +119,8 @@ def evaluate_points(
     per_seed: list[dict[str, dict[str, Any]]] = [{} for _ in results]
     for point in spec.points:
         qs = [_snapshot(r, point.episode, run) for r, run in zip(results, runs, strict=True)]
-        grid = load_map(point.world).grid
+        cfg = spec.cfg  # the map as the rollouts see it (a config may set the world's resolution)
+        grid = load_map(point.world, cfg.stage4_obstacle_return, cfg.world_resolution_m(point.world)).grid
         line = wall_line_points(grid.occupied, grid.resolution_m, grid.origin_m, spec.cfg.encoder.distance_m)
         for i, rollouts in enumerate(greedy_rollouts(spec.cfg, qs, point)):
             metrics = evaluation_metrics(point.world, rollouts, qs[i], line, doors)
