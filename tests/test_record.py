@@ -64,7 +64,7 @@ def test_more_frames_than_the_limit_are_refused_before_any_work(
 ) -> None:
     q = tmp_path / "q.npz"
     np.savez(q, q=np.zeros((81, 3)))
-    for extra in (["--steps", str(MAX_RECORD_FRAMES)], ["--max-s", "1e9"]):
+    for extra in (["--steps", str(MAX_RECORD_FRAMES)], ["--max-s", "86400"]):  # a day: 345,600 frames
         rc = main(["view", str(q), "--world", "small_room", "--record", str(tmp_path / "x.gif"), *extra])
         assert_one_line_error(rc, capsys.readouterr().err, f"limit of {MAX_RECORD_FRAMES:,}")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["q.npz"]
