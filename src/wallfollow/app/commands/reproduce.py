@@ -32,6 +32,7 @@ def run(args: argparse.Namespace) -> int:
         show_progress=not args.quiet,
         beyond=beyond,
         beyond_seeds=args.beyond_seeds,
+        force=args.force,
     )
     animations = animate_configs(args.out, args.animation_s, seed=args.eval_seed) if args.animation_s else {}
     page = write_report_html(args.out, animations)
