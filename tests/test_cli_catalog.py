@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from tests.conftest import assert_one_line_error
-from wallfollow.app import catalog, cli
+from wallfollow.app import catalog, cli_args
 from wallfollow.app.cli import main
 from wallfollow.config import BUILTIN_CONFIGS, apply_overrides, from_toml_text, load_config
 from wallfollow.sim.maps import BUILTIN_WORLDS
@@ -92,9 +92,9 @@ def test_shell_completion_offers_commands_flags_and_builtin_names(tmp_path: Path
 
 
 def test_completed_names_are_the_packages_own() -> None:
-    assert cli.WORLD_NAMES == BUILTIN_WORLDS
-    assert cli.CONFIG_NAMES == BUILTIN_CONFIGS
-    assert list(cli.SWEEP_NAMES) == [e.name for e in catalog.sweeps()]
+    assert cli_args.WORLD_NAMES == BUILTIN_WORLDS
+    assert cli_args.CONFIG_NAMES == BUILTIN_CONFIGS
+    assert list(cli_args.SWEEP_NAMES) == [e.name for e in catalog.sweeps()]
 
 
 def test_world_png_has_the_modes_open_would_give(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

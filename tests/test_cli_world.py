@@ -14,7 +14,8 @@ from numpy.typing import NDArray
 from PIL import Image
 
 from tests.conftest import assert_one_line_error
-from wallfollow.app.cli import build_parser, handler, main
+from wallfollow.app.cli import build_parser, main
+from wallfollow.app.cli_args import handler
 from wallfollow.app.commands import world as world_command
 from wallfollow.version import __version__
 
@@ -201,7 +202,7 @@ def test_every_command_runs_the_run_of_its_own_module() -> None:
 
 
 def test_help_imports_no_command_simulator_or_numba() -> None:
-    """``wallfollow --help`` stays fast: the parser is built from this one file."""
+    """``wallfollow --help`` stays fast: the parser is built from the CLI's parser modules alone."""
     code = (
         "import sys\nfrom wallfollow.app.cli import main\nassert main(['--help']) == 0\n"
         "heavy = ('wallfollow.', 'numba', 'matplotlib', 'scipy')\n"
@@ -209,7 +210,8 @@ def test_help_imports_no_command_simulator_or_numba() -> None:
     )
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     loaded = proc.stdout.strip().splitlines()[-1]
-    expected = ["wallfollow.app", "wallfollow.app.cli", "wallfollow.app.commands", "wallfollow.app.envs",
+    expected = ["wallfollow.app", "wallfollow.app.cli", "wallfollow.app.cli_args", "wallfollow.app.commands",
+                "wallfollow.app.envs", "wallfollow.app.parsers", "wallfollow.app.parsers_experiments",
                 "wallfollow.errors", "wallfollow.version"]  # fmt: skip
     assert loaded == repr(expected)
 
