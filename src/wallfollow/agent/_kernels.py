@@ -130,17 +130,10 @@ def update_one(
     epsilon: float,
     params: tuple[float, float, float, float],
 ) -> float:
-    """One step of learner n's update ``code`` on (s, a, r, s2, a2); returns the TD error.
-
-    ``params`` = (alpha, gamma, decay = gamma * lambda, keep). The rules, in the learners' docstrings:
-    SARSA_LAMBDA      delta = r + gamma Q(s2, a2) - Q(s, a); e <- decay e; mark e(s, a); Q += alpha delta e
-    TRUE_ONLINE_SARSA Sutton and Barto 2018, section 12.8, with one-hot features (a dutch mark)
-    Q_LEARNING        Q(s, a) += alpha (r + gamma max_b Q(s2, b) - Q(s, a))
-    WATKINS_Q         mark e(s, a); Q += alpha delta e towards max_b Q(s2, b); e <- decay e if a2 is
-                      greedy in s2 (before this update), else e <- 0
-    EXPECTED_SARSA    Q(s, a) += alpha (r + gamma sum_b pi(b | s2) Q(s2, b) - Q(s, a)), pi at ``epsilon``
-    COUNT_ONLY        no change (a fixed rule); TD error 0
-    Every code counts the visit of (s, a).
+    """One step of learner n's rule ``code`` on (s, a, r, s2, a2); returns the TD error. ``params`` =
+    (alpha, gamma, decay = gamma * lambda, keep). The rules are written out in the learners' docstrings
+    (``agent/sarsa.py``, ``true_online.py``, ``q_learning.py``, ``expected_sarsa.py``); COUNT_ONLY, a fixed
+    rule, changes nothing and returns 0. Every rule counts the visit of (s, a).
     """
     alpha, gamma, decay, keep = params
     visits[n, s, a] += 1
