@@ -27,7 +27,7 @@ from PIL import Image
 
 import wallfollow
 from wallfollow.app.env import WallFollowEnv, WallFollowVectorEnv
-from wallfollow.config import apply_overrides, load_config
+from wallfollow.config_io import apply_overrides, load_config
 from wallfollow.run import runs
 from wallfollow.run.folders import FolderLock, claim_folder, write_marker
 

@@ -19,7 +19,8 @@ from wallfollow.agent.policy import GreedyPolicy, greedy_action
 from wallfollow.agent.q_learning import QLearning, WatkinsQ
 from wallfollow.agent.sarsa import SarsaLambda
 from wallfollow.agent.true_online import TrueOnlineSarsa
-from wallfollow.config import ALGORITHMS, TRACE_KINDS, AgentConfig, Config, EncoderConfig, apply_overrides
+from wallfollow.config import ALGORITHMS, TRACE_KINDS, AgentConfig, Config, EncoderConfig
+from wallfollow.config_io import apply_overrides
 from wallfollow.errors import WallfollowError
 from wallfollow.task.encoding import GOOD, HIGH, LOW, StateEncoder
 from wallfollow.task.reward import FORWARD, LEFT, RIGHT

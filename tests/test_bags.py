@@ -21,7 +21,7 @@ from tests.conftest import assert_one_line_error, box_grid
 from wallfollow.agent.hand_written import rule_table
 from wallfollow.agent.policy import GreedyPolicy
 from wallfollow.app.cli import main
-from wallfollow.config import apply_overrides, load_config
+from wallfollow.config_io import apply_overrides, load_config
 from wallfollow.run.bag_replay import LaserMount, ScanGeometry, _mount_of_rotation, clean_ranges, replay_bag
 from wallfollow.run.bag_writer import write_rollout_bag
 from wallfollow.run.evaluate import Rollout, evaluate_policy, evaluation_starts

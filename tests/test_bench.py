@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from wallfollow.app.bench import METRICS, format_bench, random_free_poses, run_bench
-from wallfollow.config import apply_overrides, load_config
+from wallfollow.config_io import apply_overrides, load_config
 from wallfollow.sim.maps import load_map
 
 KEYS = {key for key, _ in METRICS}

@@ -15,7 +15,8 @@ import pytest
 from tests.conftest import assert_one_line_error
 from wallfollow.app import catalog, cli_args
 from wallfollow.app.cli import main
-from wallfollow.config import BUILTIN_CONFIGS, apply_overrides, from_toml_text, load_config
+from wallfollow.config import BUILTIN_CONFIGS
+from wallfollow.config_io import apply_overrides, from_toml_text, load_config
 from wallfollow.sim.maps import BUILTIN_WORLDS
 from wallfollow.version import __version__
 

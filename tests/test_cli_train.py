@@ -16,7 +16,7 @@ from PIL import Image
 
 from tests.conftest import assert_one_line_error
 from wallfollow.app.cli import main
-from wallfollow.config import apply_overrides, load_config
+from wallfollow.config_io import apply_overrides, load_config
 from wallfollow.run.rundir import EPISODE_FIELDS
 
 TINY_SETS = ["stages.0.episodes=3", "stages.1.episodes=1", "stages.1.max_episode_s=10"]

@@ -9,11 +9,8 @@ from typing import Any
 
 import pytest
 
-from wallfollow.config import (
-    AgentConfig,
-    Config,
-    EncoderConfig,
-    StageConfig,
+from wallfollow.config import AgentConfig, Config, EncoderConfig, StageConfig
+from wallfollow.config_io import (
     apply_overrides,
     builtin_config_path,
     from_toml_text,

@@ -13,7 +13,8 @@ import tomli_w
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from wallfollow.config import Config, builtin_config_path, from_toml_text, load_config, to_dict
+from wallfollow.config import Config
+from wallfollow.config_io import builtin_config_path, from_toml_text, load_config, to_dict
 from wallfollow.errors import WallfollowError
 
 PAPER = builtin_config_path("paper").read_text(encoding="utf-8")

@@ -19,7 +19,8 @@ from wallfollow.agent.behaviour import EpsilonGreedyBehaviour
 from wallfollow.agent.sarsa import SarsaLambda
 from wallfollow.app.env import WallFollowEnv, WallFollowVectorEnv, default_max_episode_steps
 from wallfollow.app.envs import ENV_ID, PAPER_MAX_EPISODE_STEPS
-from wallfollow.config import EncoderConfig, load_config
+from wallfollow.config import EncoderConfig
+from wallfollow.config_io import load_config
 from wallfollow.errors import WallfollowError
 from wallfollow.task.reward import FORWARD
 

@@ -13,7 +13,8 @@ import pytest
 from tests import naive_train
 from wallfollow.agent.base import Learner
 from wallfollow.agent.policy import GreedyPolicy
-from wallfollow.config import ALGORITHMS, TRACE_KINDS, Config, StageConfig, apply_overrides, load_config
+from wallfollow.config import ALGORITHMS, TRACE_KINDS, Config, StageConfig
+from wallfollow.config_io import apply_overrides, load_config
 from wallfollow.run.evaluate import evaluate_many, evaluate_policy, evaluation_starts, greedy_rollouts
 from wallfollow.run.noise import NoiseAhead
 from wallfollow.run.replay import failure_starts

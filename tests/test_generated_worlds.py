@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from wallfollow.config import apply_overrides, from_toml_text, load_config, to_toml
+from wallfollow.config_io import apply_overrides, from_toml_text, load_config, to_toml
 from wallfollow.errors import WallfollowError
 from wallfollow.sim.floorplan import generate
 from wallfollow.sim.floorplan_io import write_floorplan

@@ -18,7 +18,7 @@ SOURCE = Path(__file__).resolve().parents[1] / "src" / PACKAGE
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("base", ("wallfollow.errors", "wallfollow.version", "wallfollow.optional")),
     ("sim", ("wallfollow.sim",)),
-    ("config", ("wallfollow.config",)),
+    ("config", ("wallfollow.config", "wallfollow.config_io")),
     ("task", ("wallfollow.task",)),
     ("agent", ("wallfollow.agent",)),
     ("run", ("wallfollow.run",)),

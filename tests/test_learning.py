@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from wallfollow.agent.policy import GreedyPolicy
-from wallfollow.config import Config, apply_overrides, load_config
+from wallfollow.config import Config
+from wallfollow.config_io import apply_overrides, load_config
 from wallfollow.run.evaluate import evaluate_policy
 from wallfollow.run.metrics import clean_follower
 from wallfollow.run.train import TrainResult, train_many

@@ -21,7 +21,8 @@ from PIL import Image
 
 from tests.conftest import assert_one_line_error
 from wallfollow.app.cli import main
-from wallfollow.config import apply_overrides, load_config, parse_seeds, to_toml
+from wallfollow.config import parse_seeds
+from wallfollow.config_io import apply_overrides, load_config, to_toml
 from wallfollow.errors import WallfollowError
 from wallfollow.run import runs
 from wallfollow.run.rundir import MAX_NPZ_ARRAY_BYTES, load_q, save_npz

@@ -15,7 +15,7 @@ from PIL import Image
 from tests.conftest import assert_one_line_error
 from wallfollow.agent.policy import GreedyPolicy
 from wallfollow.app.cli import main
-from wallfollow.config import apply_overrides, load_config
+from wallfollow.config_io import apply_overrides, load_config
 from wallfollow.errors import WallfollowError
 from wallfollow.run.evaluate import evaluate_policy
 from wallfollow.run.train import train

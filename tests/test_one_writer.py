@@ -15,7 +15,7 @@ import pytest
 
 from tests.conftest import assert_one_line_error
 from wallfollow.app.cli import main
-from wallfollow.config import apply_overrides, load_config
+from wallfollow.config_io import apply_overrides, load_config
 from wallfollow.run import runs
 
 SETS = ["stages.0.episodes=40", "stages.1.episodes=1", "stages.1.max_episode_s=10", "snapshot_every=10"]

@@ -14,7 +14,7 @@ from tests.conftest import assert_one_line_error
 from wallfollow.app.cli import main
 from wallfollow.app.render import RGBArray
 from wallfollow.app.viewer import MAX_RECORD_FRAMES, Viewer, record
-from wallfollow.config import load_config
+from wallfollow.config_io import load_config
 from wallfollow.errors import WallfollowError
 
 

@@ -12,7 +12,8 @@ import pytest
 
 import wallfollow.run.train as train_module
 from wallfollow.agent.policy import GreedyPolicy
-from wallfollow.config import Config, StageConfig, apply_overrides, load_config
+from wallfollow.config import Config, StageConfig
+from wallfollow.config_io import apply_overrides, load_config
 from wallfollow.run.checkpoint import load_checkpoint
 from wallfollow.run.evaluate import rollout
 from wallfollow.run.replay import failure_starts

@@ -16,7 +16,8 @@ import numpy as np
 import pytest
 
 from wallfollow.app.cli import main
-from wallfollow.config import Config, apply_overrides, load_config
+from wallfollow.config import Config
+from wallfollow.config_io import apply_overrides, load_config
 from wallfollow.run.checkpoint import CHECKPOINT_VERSION, check_episodes_file, load_checkpoint
 from wallfollow.run.rundir import RunDir, load_q
 from wallfollow.run.train import train

@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from wallfollow.config import Config, apply_overrides, load_config, to_toml
+from wallfollow.config import Config
+from wallfollow.config_io import apply_overrides, load_config, to_toml
 from wallfollow.errors import WallfollowError
 from wallfollow.run import runs
 from wallfollow.run.rundir import RunDir

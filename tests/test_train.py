@@ -15,7 +15,8 @@ from PIL import Image
 import wallfollow.run.train as train_module
 from tests import naive_train
 from wallfollow.agent.behaviour import EpsilonGreedyBehaviour
-from wallfollow.config import Config, apply_overrides, load_config
+from wallfollow.config import Config
+from wallfollow.config_io import apply_overrides, load_config
 from wallfollow.errors import WallfollowError
 from wallfollow.run.rundir import EPISODE_FIELDS, RunDir, load_q
 from wallfollow.run.train import TrainResult, train

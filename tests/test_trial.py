@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from wallfollow.agent.policy import GreedyPolicy
-from wallfollow.config import apply_overrides, load_config
+from wallfollow.config_io import apply_overrides, load_config
 from wallfollow.errors import WallfollowError
 from wallfollow.experiments.plots import plot_run
 from wallfollow.experiments.reproduce import seed_blocks

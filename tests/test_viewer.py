@@ -15,7 +15,7 @@ from PIL import Image
 from tests.conftest import assert_one_line_error
 from wallfollow.app.cli import main
 from wallfollow.app.render import PANEL_PX
-from wallfollow.config import load_config
+from wallfollow.config_io import load_config
 from wallfollow.optional import choose_sdl_video_driver
 
 pygame = pytest.importorskip("pygame")

@@ -18,7 +18,7 @@ import time
 import numpy as np
 
 from wallfollow.agent.policy import GreedyPolicy
-from wallfollow.config import apply_overrides, load_config
+from wallfollow.config_io import apply_overrides, load_config
 from wallfollow.run.evaluate import evaluate_policy
 from wallfollow.run.metrics import clean_follower
 from wallfollow.run.train import train_many

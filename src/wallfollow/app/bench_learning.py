@@ -28,7 +28,8 @@ import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from wallfollow.config import Config, apply_overrides, load_config
+from wallfollow.config import Config
+from wallfollow.config_io import apply_overrides, load_config
 from wallfollow.errors import WallfollowError
 from wallfollow.run.evaluate import evaluate_many
 from wallfollow.run.train import train, train_many
@@ -40,7 +41,7 @@ EVAL_WORLD, EVAL_STARTS, EVAL_CAP_S = "office", 10, 120.0
 # A short training and evaluation that needs every kernel a full one does; run in a fresh process.
 COMPILE_SCRIPT = """
 import json, time
-from wallfollow.config import apply_overrides, load_config
+from wallfollow.config_io import apply_overrides, load_config
 from wallfollow.run.evaluate import evaluate_many
 from wallfollow.run.train import train
 cfg = apply_overrides(load_config("paper"), ["stages.0.episodes=1", "stages.1.episodes=1",

@@ -10,7 +10,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from wallfollow.config import BUILTIN_CONFIGS, builtin_config_path
+from wallfollow.config import BUILTIN_CONFIGS
+from wallfollow.config_io import builtin_config_path
 from wallfollow.run.evaluations import saved_evaluations
 from wallfollow.run.rundir import RunDir
 from wallfollow.sim.maps import BUILTIN_WORLDS, builtin_world_path

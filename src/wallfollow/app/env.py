@@ -20,7 +20,8 @@ from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
 from wallfollow.app.render import FrameRenderer, RGBArray
-from wallfollow.config import Config, EncoderConfig, load_config, validate
+from wallfollow.config import Config, EncoderConfig, validate
+from wallfollow.config_io import load_config
 from wallfollow.errors import WallfollowError
 from wallfollow.optional import import_pygame
 from wallfollow.sim.starts import StartSampler

@@ -21,7 +21,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from wallfollow.config import Config, apply_overrides, load_config
+from wallfollow.config import Config
+from wallfollow.config_io import apply_overrides, load_config
 from wallfollow.errors import WallfollowError
 from wallfollow.experiments.beyond import IDEA_NAMES, beyond_section, run_beyond
 from wallfollow.experiments.reproduce_report import write_report

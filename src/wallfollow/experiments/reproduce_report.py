@@ -10,7 +10,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from wallfollow.config import Config, to_toml
+from wallfollow.config import Config
+from wallfollow.config_io import to_toml
 from wallfollow.experiments.claims import claims_section
 from wallfollow.experiments.plots import (
     counted,

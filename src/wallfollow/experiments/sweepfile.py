@@ -18,15 +18,8 @@ from typing import Any
 
 import tomli_w
 
-from wallfollow.config import (
-    BUILTIN_CONFIGS,
-    Config,
-    apply_overrides,
-    from_dict,
-    load_config,
-    parse_seeds,
-    to_dict,
-)
+from wallfollow.config import BUILTIN_CONFIGS, Config, parse_seeds
+from wallfollow.config_io import apply_overrides, from_dict, load_config, to_dict
 from wallfollow.errors import WallfollowError
 from wallfollow.sim.maps import BUILTIN_WORLDS, resolve_world
 

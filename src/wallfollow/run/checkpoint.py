@@ -40,7 +40,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from wallfollow.config import Config, to_toml
+from wallfollow.config import Config
+from wallfollow.config_io import to_toml
 from wallfollow.errors import WallfollowError
 from wallfollow.run.rundir import EPISODE_FIELDS, RunDir, episodes_csv_bytes, read_npz, save_npz
 

@@ -30,7 +30,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from wallfollow.config import Config, to_toml
+from wallfollow.config import Config
+from wallfollow.config_io import to_toml
 from wallfollow.errors import WallfollowError
 from wallfollow.run.folders import FolderLock, create_staged, write_marker
 

@@ -3,7 +3,7 @@
 Everything ``wallfollow train``, ``evaluate`` and ``view`` do besides parsing arguments and printing, so
 that Python code does the same without the command line::
 
-    from wallfollow.config import load_config
+    from wallfollow.config_io import load_config
     from wallfollow.run import runs
 
     runs.train_new(load_config("robust"), Path("runs/robust"), seeds=[0, 1, 2])  # runs/robust/seed-N/
@@ -27,7 +27,8 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from wallfollow.config import Config, apply_overrides, load_config
+from wallfollow.config import Config
+from wallfollow.config_io import apply_overrides, load_config
 from wallfollow.errors import WallfollowError
 from wallfollow.run import meta as run_meta
 from wallfollow.run.checkpoint import Checkpoint, check_episodes_file, load_checkpoint

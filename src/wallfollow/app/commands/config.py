@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 
 from wallfollow.app.commands import EXIT_OK
-from wallfollow.config import apply_overrides, load_config, to_toml
+from wallfollow.config_io import apply_overrides, load_config, to_toml
 
 
 def run(args: argparse.Namespace) -> int:

@@ -17,7 +17,8 @@ from typing import Any
 from tqdm import tqdm
 
 from wallfollow.app.commands import EXIT_OK
-from wallfollow.config import apply_overrides, load_config, parse_seeds
+from wallfollow.config import parse_seeds
+from wallfollow.config_io import apply_overrides, load_config
 from wallfollow.errors import WallfollowError
 from wallfollow.run import runs
 from wallfollow.run.train import EpisodeLog, TrainResult
