@@ -5,13 +5,9 @@ large floor at a coarser cell size."""
 
 from __future__ import annotations
 
-import io
 import json
-import struct
 import subprocess
 import sys
-import zipfile
-import zlib
 from collections.abc import Callable
 from pathlib import Path
 
@@ -19,6 +15,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from tests.bad_inputs import npz_declaring, png_declaring, world_file
 from tests.conftest import assert_one_line_error
 from wallfollow.app.cli import main
 from wallfollow.config import parse_seeds
@@ -42,41 +39,6 @@ rc = main(sys.argv[1:])
 print(json.dumps({"rc": rc, "s": time.perf_counter() - t0,
                   "rss": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024}))
 """
-
-
-def png_declaring(path: Path, width: int, height: int) -> Path:
-    """A PNG whose header declares ``width`` x ``height`` grey pixels (a decompression bomb's shape)."""
-
-    def chunk(kind: bytes, data: bytes) -> bytes:
-        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
-
-    header = struct.pack(">IIBBBBB", width, height, 8, 0, 0, 0, 0)
-    idat = zlib.compress(b"\0" * 64)
-    path.write_bytes(
-        b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", idat) + chunk(b"IEND", b"")
-    )
-    return path
-
-
-def npz_declaring(path: Path, shape: tuple[int, ...], name: str = "q") -> Path:
-    """An ``.npz`` whose array ``name`` declares ``shape`` (float64) but holds only a few bytes."""
-    buf = io.BytesIO()
-    np.lib.format.write_array_header_1_0(buf, {"descr": "<f8", "fortran_order": False, "shape": shape})
-    with zipfile.ZipFile(path, "w") as archive:
-        archive.writestr(f"{name}.npy", buf.getvalue() + b"\0" * 64)
-    return path
-
-
-def world_file(folder: Path, bitmap: str = "map.png", size: str = "8 6 1", resolution: str = "0.02") -> Path:
-    if not (folder / "map.png").exists():
-        pixels = np.full((60, 80), 255, np.uint8)
-        pixels[0, :] = pixels[-1, :] = pixels[:, 0] = pixels[:, -1] = 0
-        Image.fromarray(pixels, mode="L").save(folder / "map.png")
-    world = folder / "w.world"
-    world.write_text(
-        f'resolution {resolution}\nfloorplan( bitmap "{bitmap}" size [{size}] )\n', encoding="utf-8"
-    )
-    return world
 
 
 def _tiny_run(folder: Path) -> Path:

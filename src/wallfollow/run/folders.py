@@ -269,7 +269,7 @@ def _build(
             fill(staging)
         _place(staging, path, old is not None)
         lock.folder = path
-        _fsync_dir(path.parent)
+        fsync_dir(path.parent)
         return lock
     except BaseException as exc:
         if lock is not None:
@@ -310,7 +310,8 @@ def _place(staging: Path, path: Path, replacing: bool) -> None:
     shutil.rmtree(aside, ignore_errors=True)  # a remnant is removed by the next writer
 
 
-def _fsync_dir(folder: Path) -> None:
+def fsync_dir(folder: Path) -> None:
+    """Make a rename or a new file in ``folder`` durable (fsync of the folder itself)."""
     dir_fd = os.open(folder, os.O_RDONLY)
     try:
         os.fsync(dir_fd)

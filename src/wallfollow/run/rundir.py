@@ -33,7 +33,7 @@ from numpy.typing import NDArray
 from wallfollow.config import Config
 from wallfollow.config_io import to_toml
 from wallfollow.errors import WallfollowError
-from wallfollow.run.folders import FolderLock, create_staged, write_marker
+from wallfollow.run.folders import FolderLock, create_staged, fsync_dir, write_marker
 
 EPISODE_FIELDS = (
     "stage", "episode", "start_x_m", "start_y_m", "start_theta_rad", "steps", "sim_s", "return",
@@ -60,15 +60,7 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
         if isinstance(exc, OSError) and exc.filename in (None, str(tmp)):  # name the file meant, not ours
             raise OSError(exc.errno, exc.strerror, str(path)) from None
         raise
-    _fsync_dir(path.parent)
-
-
-def _fsync_dir(folder: Path) -> None:
-    dir_fd = os.open(folder, os.O_RDONLY)
-    try:
-        os.fsync(dir_fd)
-    finally:
-        os.close(dir_fd)
+    fsync_dir(path.parent)
 
 
 def atomic_write_text(path: Path, text: str) -> None:
