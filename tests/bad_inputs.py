@@ -299,6 +299,12 @@ CASES = [
         "must be a positive number",
         _q_npz,
     ),
+    Case(
+        "evaluate 100000 episodes of a day",
+        ("evaluate", "{tmp}/q.npz", "--world", "small_room", "--episodes", "100000", "--max-s", "86400"),
+        "bytes of trajectories, more than the limit of 1,073,741,824",
+        _q_npz,
+    ),
     # --- legal but meaningless config ----------------------------------------------------------------
     Case("laser range below the band", _train("laser.max_range_m=0.9"), "laser.max_range_m: must reach past"),
     Case("laser range at the band's edge", _train("laser.max_range_m=1.0"), "laser.max_range_m"),

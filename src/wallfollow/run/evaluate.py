@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 
 from wallfollow.agent.policy import GreedyPolicy, Policy
 from wallfollow.config import Config
+from wallfollow.errors import WallfollowError
 from wallfollow.run import _kernels
 from wallfollow.run.noise import NoiseAhead
 from wallfollow.run.rundir import save_npz
@@ -24,6 +25,7 @@ from wallfollow.task.encoding import GOOD, HIGH
 from wallfollow.task.task import ENDS, WallFollowTask, WallFollowTasks
 
 EVAL_SEED_OFFSET = 1_000_003  # evaluation starts never share a stream with training seeds
+MAX_ROLLOUT_BYTES = 2**30  # trajectories of one batch of rollouts (48 bytes a state: 22 M states)
 
 
 @dataclass
@@ -182,6 +184,7 @@ def evaluate_many(
         )
     m = tables.shape[0]
     tasks = WallFollowTasks(cfg, world, max_s, max(1, m * episodes))
+    check_rollouts(m * episodes, tasks.max_states)
     starts = evaluation_starts(tasks, episodes, seed)
     if m * episodes == 0:
         return [[] for _ in range(m)]
@@ -189,6 +192,16 @@ def evaluate_many(
     table_of = np.repeat(np.arange(m, dtype=np.int64), episodes)
     out = greedy_rollouts(tasks, tables, table_of, rngs, np.tile(starts, (m, 1)))
     return [out[k * episodes : (k + 1) * episodes] for k in range(m)]
+
+
+def check_rollouts(n_rollouts: int, max_states: int) -> None:
+    """Refuse, before their trajectories are allocated, more rollouts x states than the limit allows."""
+    n_bytes = n_rollouts * (max_states + 1) * 48  # pose (24), state, action, reward (8 each)
+    if n_bytes > MAX_ROLLOUT_BYTES:
+        raise WallfollowError(
+            f"{n_rollouts:,} rollouts of up to {max_states:,} states need {n_bytes:,} bytes of trajectories, "
+            f"more than the limit of {MAX_ROLLOUT_BYTES:,}; evaluate fewer episodes or a shorter time cap"
+        )
 
 
 def _tie_breaks(seed: int, episode: int) -> np.random.Generator:
