@@ -13,7 +13,6 @@ laser's and the body's heights (:func:`in_laser_layer`, :func:`in_body_layer`), 
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,6 +23,7 @@ from wallfollow.sim.worldvalues import (
     MAX_COORDINATE_M,
     Units,
     Warnings,
+    bitmap_path,
     compose,
     flag,
     integer,
@@ -33,7 +33,6 @@ from wallfollow.sim.worldvalues import (
     pose3,
     show,
     size3,
-    string,
 )
 
 FLOORPLAN_TYPES = ("floorplan", "map")
@@ -201,15 +200,7 @@ class ModelBuilder:
     def bitmap(self, entity: Entity, body: Placement, size_m: tuple[float, float, float]) -> BitmapSpec:
         """The model's bitmap, found relative to the file that names it."""
         prop = entity.properties["bitmap"]
-        name = string(prop)
-        base = Path(prop.path).parent
-        try:
-            path = Path(os.path.abspath(base / name))
-            exists = path.is_file()
-        except (OSError, ValueError):
-            path, exists = base, False
-        if not exists:
-            raise WallfollowError(f"bitmap {name!r} not found (looked for {path})", where=prop.where)
+        path = bitmap_path(prop)
         if not (size_m[0] > 0.0 and size_m[1] > 0.0):
             raise WallfollowError(
                 f"model {entity.type_name!r} has a bitmap but a size of zero: give it size [x y z]",

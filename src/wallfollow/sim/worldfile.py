@@ -30,6 +30,7 @@ from wallfollow.sim.worldvalues import (
     Pose2,
     Units,
     Warnings,
+    bitmap_path,
     check_positive,
     flag,
     integer,
@@ -327,17 +328,7 @@ def _floorplan(entity: Entity, units: Units, warnings: Warnings) -> FloorplanSpe
     if bitmap_prop is None:
         return None
     label = name_of(entity) or entity.type_name
-    bitmap = string(bitmap_prop)
-    base = Path(bitmap_prop.path).parent
-    try:
-        bitmap_path = Path(os.path.abspath(base / bitmap))
-        exists = bitmap_path.is_file()
-    except (OSError, ValueError):
-        exists, bitmap_path = False, base
-    if not exists:
-        raise WallfollowError(
-            f"floorplan bitmap {bitmap!r} not found (looked for {bitmap_path})", where=bitmap_prop.where
-        )
+    bitmap_file = bitmap_path(bitmap_prop, "floorplan bitmap")
     size_prop = entity.properties.get("size")
     if size_prop is None:
         raise WallfollowError(
@@ -355,7 +346,7 @@ def _floorplan(entity: Entity, units: Units, warnings: Warnings) -> FloorplanSpe
             "solid, as the Stage of the paper did, unless stage4_obstacle_return is set"
         )
     return FloorplanSpec(
-        bitmap=bitmap_path,
+        bitmap=bitmap_file,
         size_m=size_m,
         pose=pose(entity, units),
         boundary=flag(entity, "boundary", False),

@@ -8,8 +8,10 @@ line, so a bad value anywhere in a world file is one line that says what to chan
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass
+from pathlib import Path
 
 from wallfollow.errors import WallfollowError
 from wallfollow.sim.worldsyntax import Entity, Property
@@ -226,3 +228,18 @@ class Warnings:
     def note_result(self) -> tuple[str, ...]:
         """The notes, each prefixed with the world file's name."""
         return tuple(f"{self.label}: {text}" for text in self.notes)
+
+
+def bitmap_path(prop: Property, what: str = "bitmap") -> Path:
+    """The file a ``bitmap`` property names, relative to the world file that names it; WallfollowError
+    (naming the file and line) when it is not there."""
+    name = string(prop)
+    base = Path(prop.path).parent
+    try:
+        path = Path(os.path.abspath(base / name))
+        exists = path.is_file()
+    except (OSError, ValueError):
+        path, exists = base, False
+    if not exists:
+        raise WallfollowError(f"{what} {name!r} not found (looked for {path})", where=prop.where)
+    return path
