@@ -7,12 +7,14 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from wallfollow.run import _kernels
 
 CALLER = """
 from numba import njit
 
-from pkg import callee
+from {import_callee}
 from wallfollow.run._kernels import _kernel
 
 
@@ -44,11 +46,12 @@ def _run(root: Path) -> str:
     return out.stdout.strip()
 
 
-def test_editing_a_called_kernel_file_recompiles_the_caller(tmp_path: Path) -> None:
+@pytest.mark.parametrize("import_callee", ["pkg import callee", ". import callee"])
+def test_editing_a_called_kernel_file_recompiles_the_caller(tmp_path: Path, import_callee: str) -> None:
     pkg = tmp_path / "pkg"
     pkg.mkdir()
     (pkg / "__init__.py").write_text("", encoding="utf-8")
-    (pkg / "caller.py").write_text(CALLER, encoding="utf-8")
+    (pkg / "caller.py").write_text(CALLER.format(import_callee=import_callee), encoding="utf-8")
     (pkg / "callee.py").write_text(CALLEE.format(value=1), encoding="utf-8")
     assert _run(tmp_path) == "1 1 Counter()"  # compiled, both cached
     assert _run(tmp_path).startswith("1 1 Counter({")  # loaded from the cache

@@ -62,19 +62,25 @@ def _package_files(path: Path) -> tuple[Path, ...]:
 
 
 def _imported_files(f: Path, root: Path) -> list[Path]:
-    """The files of the modules of package ``root`` that ``f`` imports (absolute imports, read with ast)."""
+    """The files of the modules of package ``root`` that ``f`` imports (read with ast; relative imports
+    resolved against ``f``'s package)."""
+    package = list(f.relative_to(root.parent).with_suffix("").parts[:-1])  # e.g. [wallfollow, run]
     out = []
     for node in ast.walk(ast.parse(f.read_text(encoding="utf-8"))):
         names: list[str] = []
         if isinstance(node, ast.Import):
             names = [a.name for a in node.names]
-        elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
-            names = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                base = ".".join([*package[: len(package) - node.level + 1], *([base] if base else [])])
+            names = [base] + [f"{base}.{a.name}" for a in node.names]
         for name in names:
             parts = name.split(".")
             if parts[0] == root.name:
-                base = root.joinpath(*parts[1:])
-                out += [c.resolve() for c in (base.with_suffix(".py"), base / "__init__.py") if c.is_file()]
+                base_path = root.joinpath(*parts[1:])
+                candidates = (base_path.with_suffix(".py"), base_path / "__init__.py")
+                out += [c.resolve() for c in candidates if c.is_file()]
     return out
 
 
