@@ -23,7 +23,7 @@ from wallfollow.run.rundir import RunDir, load_q
 from wallfollow.run.train import train
 
 KILL_SETS = [
-    "stages.0.episodes=400", "stages.1.episodes=4", "stages.1.max_episode_s=60", "checkpoint_every_s=0.05",
+    "stages.0.episodes=3000", "stages.1.episodes=4", "stages.1.max_episode_s=60", "checkpoint_every_s=0.05",
 ]  # fmt: skip
 TINY_SETS = ["stages.0.episodes=6", "stages.1.episodes=2", "stages.1.max_episode_s=20", "snapshot_every=3"]
 
@@ -109,7 +109,7 @@ def test_sigkill_ten_times_then_resume_is_bit_identical(tmp_path: Path) -> None:
         ck = load_checkpoint(out / "checkpoint.npz", load_config(out / "config.toml"), 81)
         progress.append(ck.episodes_done)
     print("episodes done at each kill:", progress)
-    assert len(set(progress)) >= 5 and progress[-1] < 404, f"retune the budgets: {progress}"
+    assert len(set(progress)) >= 5 and progress[-1] < 3004, f"retune the budgets: {progress}"
     proc = subprocess.run(_cmd("train", "--resume", str(out), "--quiet"), capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     assert _result_bytes(out) == expected
@@ -120,7 +120,7 @@ def test_sigkill_ten_times_then_resume_is_bit_identical(tmp_path: Path) -> None:
 def test_signal_stops_with_a_checkpoint_and_resume_hint(tmp_path: Path, sig: int, code: int) -> None:
     """SIGINT / SIGTERM stop after the current episode, write a checkpoint, print one line saying how to
     resume, and exit 130 / 143; resuming finishes the run with the uninterrupted run's bytes."""
-    sets = ["stages.0.episodes=400", "stages.1.episodes=1", "stages.1.max_episode_s=20"]
+    sets = ["stages.0.episodes=1500", "stages.1.episodes=1", "stages.1.max_episode_s=20"]
     out = tmp_path / "run"
     child = subprocess.Popen(_train_cmd(out, sets), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 60
@@ -134,7 +134,7 @@ def test_signal_stops_with_a_checkpoint_and_resume_hint(tmp_path: Path, sig: int
     assert len(lines) == 1 and "Traceback" not in err
     assert f"train --resume {out}" in lines[0] and signal.Signals(sig).name in lines[0]
     ck = load_checkpoint(out / "checkpoint.npz", load_config(out / "config.toml"), 81)
-    assert 50 <= ck.episodes_done < 401
+    assert 50 <= ck.episodes_done < 1501
     assert main(["train", "--resume", str(out), "--quiet"]) == 0
 
     full = tmp_path / "full"
