@@ -17,6 +17,7 @@ from wallfollow.config import StageConfig
 from wallfollow.errors import WallfollowError
 from wallfollow.experiments.sweep import run_sweep
 from wallfollow.experiments.sweepfile import load_sweep, seed_ranges, slugify
+from wallfollow.experiments.testset import world_paths
 
 TINY = [
     "stages.0.episodes=10",
@@ -156,6 +157,10 @@ BAD = [
     (HEADER.replace('name = "tiny"', 'name = "a/b"') + variant("a"), "bad.toml: name"),
     (HEADER.replace('name = "tiny"\n', "") + variant("a"), "bad.toml: name: missing"),
     (HEADER.replace('"small_room"]', '"nowhere"]') + variant("a"), "bad.toml: worlds.0"),
+    (HEADER.replace('"small_room"]', '"small_room", "maps/*.world"]') + variant("a"),
+     "bad.toml: worlds.1: 'maps/*.world' matches no file"),
+    (HEADER.replace('"small_room"]', '"small_room", "test-set", "test-set"]') + variant("a"),
+     "bad.toml: worlds.2: 'test-set': a world named 'gen-1000000' is already listed"),
     (HEADER.replace('"robust"]', '"robust", "nope.toml"]') + variant("a"), "bad.toml: bases.2"),
     (HEADER + variant("a") + '[[variants.append_stages]]\nepsilon = 2.0\n',
      "bad.toml: variants.0.append_stages.0.epsilon: must be in [0, 1]"),
@@ -165,6 +170,23 @@ BAD = [
     (HEADER + variant("a") + '[grid]\n"agent.gamma" = []\n', "bad.toml: grid.agent.gamma"),
     (HEADER + "[[variants]\n", "bad.toml: not valid TOML"),
 ]  # fmt: skip
+
+
+def test_worlds_name_the_test_set_and_globs(tmp_path: Path) -> None:
+    """``test-set`` is the ten shipped test buildings in seed order; a glob is every matching world file,
+    sorted, relative to the sweep file; built-in names stay names."""
+    maps = tmp_path / "maps"
+    maps.mkdir()
+    shutil.copy(world_paths()[0].with_suffix(".png"), maps)  # the bitmap both worlds name
+    for name in ("b", "a"):
+        shutil.copy(world_paths()[0], maps / f"{name}.world")
+    text = HEADER.replace('"small_room"]', '"small_room", "test-set", "maps/*.world"]') + variant("a")
+    sweep = load_sweep(write(tmp_path, text))
+    labels = [label for label, _ in sweep.worlds]
+    assert labels == ["small_room", *(p.stem for p in world_paths()), "a", "b"]
+    assert dict(sweep.worlds)["small_room"] == "small_room"
+    assert dict(sweep.worlds)["gen-1000003"] == str(world_paths()[3])
+    assert dict(sweep.worlds)["a"] == str((maps / "a.world").resolve())
 
 
 @pytest.mark.parametrize(("text", "names"), BAD)

@@ -21,6 +21,7 @@ import tomli_w
 from wallfollow.config import BUILTIN_CONFIGS, Config, parse_seeds
 from wallfollow.config_io import apply_overrides, from_dict, load_config, to_dict
 from wallfollow.errors import WallfollowError
+from wallfollow.experiments.testset import world_paths
 from wallfollow.sim.maps import BUILTIN_WORLDS, resolve_world
 
 _TOP_KEYS = {"name", "description", "bases", "seeds", "worlds", "starts", "cap_s", "eval_seed",
@@ -354,22 +355,50 @@ def _bases(
     return bases
 
 
+TEST_SET = "test-set"  # in ``worlds``: the ten buildings of the fixed test set (``testset.py``)
+_GLOB_CHARS = frozenset("*?[")
+
+
 def _worlds(data: Mapping[str, Any], where: str, base_dir: Path) -> list[tuple[str, str]]:
-    """(label, built-in name or absolute path) of ``worlds``, each checked to load."""
+    """(label, built-in name or absolute path) of ``worlds``, each checked to load. An entry is a built-in
+    name, ``test-set``, a world path, or a glob of world paths (relative to the sweep file; at least one
+    match, in sorted order)."""
     worlds: list[tuple[str, str]] = []
     for i, w in enumerate(_str_list(data, "worlds", where)):
-        source = w if w in BUILTIN_WORLDS else str((base_dir / w).resolve())
-        label = w if w in BUILTIN_WORLDS else Path(w).stem
-        if label in dict(worlds):
-            raise _fail(where, f"worlds.{i}", f"{w!r}: a world named {label!r} is already listed")
-        try:
-            resolve_world(source)
-        except WallfollowError as exc:
-            raise _fail(where, f"worlds.{i}", exc.message) from None
-        worlds.append((label, source))
+        for source in _expand_world(w, where, f"worlds.{i}", base_dir):
+            label = source if source in BUILTIN_WORLDS else Path(source).stem
+            if label in dict(worlds):
+                raise _fail(where, f"worlds.{i}", f"{w!r}: a world named {label!r} is already listed")
+            try:
+                resolve_world(source)
+            except WallfollowError as exc:
+                raise _fail(where, f"worlds.{i}", exc.message) from None
+            worlds.append((label, source))
     if not worlds:
         raise _fail(where, "worlds", "must name at least one world")
     return worlds
+
+
+def _expand_world(entry: str, where: str, key: str, base_dir: Path) -> list[str]:
+    """The worlds one ``worlds`` entry names."""
+    if entry in BUILTIN_WORLDS:
+        return [entry]
+    if entry == TEST_SET:
+        try:
+            return [str(p) for p in world_paths()]
+        except WallfollowError as exc:
+            raise _fail(where, key, exc.message) from None
+    if _GLOB_CHARS & set(entry):
+        pattern = Path(entry)
+        if pattern.is_absolute():  # Path.glob takes relative patterns only
+            root, rest = Path(pattern.anchor), str(pattern.relative_to(pattern.anchor))
+        else:
+            root, rest = base_dir, entry
+        matches = sorted(str(p.resolve()) for p in root.glob(rest) if p.is_file())
+        if not matches:
+            raise _fail(where, key, f"{entry!r} matches no file")
+        return matches
+    return [str((base_dir / entry).resolve())]
 
 
 def _variants(
