@@ -189,6 +189,18 @@ def test_worlds_name_the_test_set_and_globs(tmp_path: Path) -> None:
     assert dict(sweep.worlds)["a"] == str((maps / "a.world").resolve())
 
 
+def test_appended_stages_may_train_in_generated_buildings(tmp_path: Path) -> None:
+    """A ``generated:`` world in ``append_stages`` names the generator's buildings, not a path beside the
+    sweep file: one stage per building."""
+    text = (
+        HEADER
+        + variant("a")
+        + '[[variants.append_stages]]\nname = "g"\nworld = "generated:3-4"\nepisodes = 2\n'
+    )
+    [cfg] = [c for (base, _), c in load_sweep(write(tmp_path, text)).configs.items() if base == "paper"]
+    assert [st.world for st in cfg.stages[2:]] == ["generated:3", "generated:4"]
+
+
 @pytest.mark.parametrize(("text", "names"), BAD)
 def test_bad_sweep_files_are_one_line_errors(
     text: str, names: str, tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch

@@ -22,7 +22,7 @@ from wallfollow.config import BUILTIN_CONFIGS, Config, parse_seeds
 from wallfollow.config_io import apply_overrides, from_dict, load_config, to_dict
 from wallfollow.errors import WallfollowError
 from wallfollow.experiments.testset import world_paths
-from wallfollow.sim.maps import BUILTIN_WORLDS, resolve_world
+from wallfollow.sim.maps import BUILTIN_WORLDS, GENERATED_PREFIX, resolve_world
 
 _TOP_KEYS = {"name", "description", "bases", "seeds", "worlds", "starts", "cap_s", "eval_seed",
              "seeds_per_trial", "variants", "grid"}  # fmt: skip
@@ -170,10 +170,12 @@ def _grid_points(grid: Mapping[str, Any], where: str) -> list[tuple[str, tuple[s
 
 
 def _absolute_world(value: Any, base_dir: Path) -> Any:
-    """A relative world path is relative to the sweep file, as in config files."""
+    """A relative world path is relative to the sweep file, as in config files (``generated:`` names
+    are no paths)."""
     if (
         isinstance(value, str)
         and value not in BUILTIN_WORLDS
+        and not value.startswith(GENERATED_PREFIX)
         and "\x00" not in value
         and not Path(value).is_absolute()
     ):
