@@ -203,13 +203,20 @@ def _classify_one(
     cutoff_cells = cutoff_m / res
     t0 = _free_start(free, gx, gy)
     low_cells = low_m / res
+    # Once a region reads within [low_m, high_m], a nearer beam changes its class only by reading below
+    # low_m, so the rest of its beams are traced no further than that (a hair further, so that rounding
+    # of cells to metres decides every class exactly as the full minimum would).
+    low_bound_cells = low_cells * (1.0 + 1e-9)
     for b in range(beam_cos.shape[0]):
         r = region_of_beam[b]
         if r < 0 or region_min[r] < low_cells:
             continue
         c = beam_cos[b] * ct - beam_sin[b] * st
         s = beam_sin[b] * ct + beam_cos[b] * st
-        t = _trace(free, res, gx, gy, c, s, min(cutoff_cells, region_min[r]), t0)
+        bound = region_min[r] if region_min[r] < cutoff_cells else cutoff_cells
+        if bound > low_bound_cells and region_min[r] < _INF:
+            bound = low_bound_cells
+        t = _trace(free, res, gx, gy, c, s, bound, t0)
         if t < region_min[r]:
             region_min[r] = t
     for r in range(n_regions):
