@@ -211,11 +211,13 @@ def _classify_one(
         r = region_of_beam[b]
         if r < 0 or region_min[r] < low_cells:
             continue
-        c = beam_cos[b] * ct - beam_sin[b] * st
-        s = beam_sin[b] * ct + beam_cos[b] * st
         bound = region_min[r] if region_min[r] < cutoff_cells else cutoff_cells
         if bound > low_bound_cells and region_min[r] < _INF:
             bound = low_bound_cells
+        if t0 > bound:  # the free disc around the laser reaches past the bound: no hit (as _trace finds)
+            continue
+        c = beam_cos[b] * ct - beam_sin[b] * st
+        s = beam_sin[b] * ct + beam_cos[b] * st
         t = _trace(free, res, gx, gy, c, s, bound, t0)
         if t < region_min[r]:
             region_min[r] = t
