@@ -16,7 +16,7 @@ from PIL import Image
 
 from tests.conftest import assert_one_line_error
 from wallfollow.app.cli import main
-from wallfollow.config_io import apply_overrides, load_config
+from wallfollow.config_io import apply_overrides, load_config, to_toml
 from wallfollow.run.rundir import EPISODE_FIELDS
 
 TINY_SETS = ["stages.0.episodes=3", "stages.1.episodes=1", "stages.1.max_episode_s=10"]
@@ -439,3 +439,23 @@ def test_a_curriculum_of_no_episodes_still_writes_its_q(
     assert "trained 0 episodes" in capsys.readouterr().out
     with np.load(tmp_path / "rule" / "q" / "00000.npz") as data:
         assert (data["q"].sum(axis=1) == 1.0).all()  # one 1 per state: the rule
+
+
+def test_evaluate_runs_the_averaged_policy_and_says_so(tmp_path: Path) -> None:
+    """A run trained with policy_snapshots > 1 is evaluated with q/policy.npz, saved under the last
+    snapshot's episode with "q": "policy.npz" in its record."""
+    run = tmp_path / "run"
+    assert main(_train_args(run, "--set", "snapshot_every=2", "--set", "policy_snapshots=2")) == 0
+    assert (run / "q" / "policy.npz").is_file()
+    argv = ["evaluate", str(run), "--world", "small_room", "--episodes", "1", "--max-s", "5", "--json"]
+    assert main(argv) == 0
+    record = json.loads((run / "eval" / "4-small_room.json").read_text(encoding="utf-8"))
+    assert (record["q"], record["episode"]) == ("policy.npz", 4)
+
+
+def test_policy_snapshots_left_unset_stays_out_of_config_toml() -> None:
+    """Unset, policy_snapshots is not written, so the configs of runs made before it hash the same."""
+    paper = load_config("paper")
+    assert paper.policy_snapshots is None and paper.policy_snapshot_count == 1
+    assert "policy_snapshots" not in to_toml(paper)
+    assert "policy_snapshots = 3" in to_toml(apply_overrides(paper, ["policy_snapshots=3"]))

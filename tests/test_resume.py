@@ -160,6 +160,22 @@ def test_stop_and_resume_in_process_at_every_episode(tmp_path: Path) -> None:
         np.testing.assert_array_equal(second.q, ref.q)
 
 
+@pytest.mark.parametrize("stop_after", [4, 7])
+def test_a_resumed_run_writes_the_same_averaged_policy(tmp_path: Path, stop_after: int) -> None:
+    """policy_snapshots = 2 averages snapshots 6 and 8 into q/policy.npz; a run stopped after episode 4
+    (both taken after resuming) or 7 (6 read back from disk) ends with the same bytes."""
+    cfg = _tiny("policy_snapshots=2")
+    full = RunDir.create(tmp_path / "full")
+    ref = train(cfg, full)
+    assert ref.policy_q is not None and (full.path / "q" / "policy.npz").is_file()
+    np.testing.assert_array_equal(ref.policy, (ref.snapshots[6] + ref.snapshots[8]) / 2)
+    run = RunDir.create(tmp_path / "stopped")
+    assert train(cfg, run, stop=_stop_after(stop_after)).stopped
+    assert not (run.path / "q" / "policy.npz").exists()
+    train(cfg, run, resume=load_checkpoint(run.checkpoint_path, cfg, 81))
+    assert _result_bytes(run.path) == _result_bytes(full.path)
+
+
 def test_resume_rewrites_rows_newer_than_the_checkpoint(tmp_path: Path) -> None:
     """A kill between writing episodes.csv and checkpoint.npz leaves extra rows; resume drops and reruns
     them, ending byte-identical."""

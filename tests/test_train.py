@@ -263,3 +263,21 @@ def test_noisy_laser_training_is_seeded_and_batches_exactly() -> None:
         assert res.q.tobytes() == alone.q.tobytes()
         assert [e.row() for e in res.episodes] == [e.row() for e in alone.episodes]
     assert together[0].q.tobytes() != train(_tiny("seed=0")).q.tobytes()
+
+
+def test_policy_snapshots_average_the_last_snapshots(tmp_path: Path) -> None:
+    """policy_snapshots = 3 makes the run's policy the mean of its last three Q snapshots (episodes 6, 8 and
+    the last, 9), written to q/policy.npz and preferred by final_q_path; training itself is unchanged."""
+    short = ["stages.0.episodes=7", "stages.1.episodes=2", "stages.1.max_episode_s=20", "snapshot_every=2"]
+    base = apply_overrides(load_config("robust"), short)
+    cfg = apply_overrides(base, ["policy_snapshots=3"])
+    run = RunDir.create(tmp_path / "avg", cfg=cfg)
+    averaged = train(cfg, run)
+    plain = train(base)
+    assert np.array_equal(averaged.q, plain.q)
+    assert plain.policy_q is None and plain.policy is plain.q
+    assert sorted(plain.snapshots) == [2, 4, 6, 8, 9]
+    expected = np.mean([plain.snapshots[e] for e in (6, 8, 9)], axis=0)
+    assert np.array_equal(averaged.policy, expected)
+    assert run.final_q_path() == run.policy_path
+    assert np.array_equal(load_q(run.policy_path)[0], expected)

@@ -65,6 +65,27 @@ def test_a_trial_evaluates_each_seed_as_a_run_of_its_own(tmp_path: Path) -> None
     assert {"trajectories-4-small_room.png", "trajectories-6-copy.png"} <= names
 
 
+def test_the_last_point_evaluates_the_averaged_policy(tmp_path: Path) -> None:
+    """With policy_snapshots = 2 the point at the last episode runs q/policy.npz (the mean of snapshots 4
+    and 6) and its record says so; an earlier point still runs its snapshot."""
+    base = tiny_spec(tmp_path / "trial", seeds=(0,))
+    spec = dataclasses.replace(base, cfg=apply_overrides(base.cfg, ["policy_snapshots=2"]))
+    result = run_trial(spec)[0]
+    run = RunDir(tmp_path / "trial" / "seed-0")
+    policy, _ = load_q(run.policy_path)
+    assert policy.tobytes() == ((load_q(run.q_path(4))[0] + load_q(run.q_path(6))[0]) / 2).tobytes()
+    assert policy.tobytes() != load_q(run.q_path(6))[0].tobytes()
+    last = spec.points[1]
+    rollouts = evaluate_policy(spec.cfg, GreedyPolicy(policy), last.world, 2, 10.0, last.eval_seed)
+    grid = load_map(last.world).grid
+    line = wall_line_points(grid.occupied, grid.resolution_m, grid.origin_m, spec.cfg.encoder.distance_m)
+    expected = evaluation_metrics(last.world, rollouts, policy, line, hospital_doors())
+    assert json.dumps(result.evals[last.key]) == json.dumps(expected)  # NaN equals NaN as text
+    record = json.loads((run.path / "eval" / f"{last.key}.json").read_text(encoding="utf-8"))
+    assert record["q"] == "policy.npz" and record["ends"] == [r.end for r in rollouts]
+    assert json.loads((run.path / "eval" / "4-small_room.json").read_text())["q"] == "00004.npz"
+
+
 def test_a_point_that_is_not_a_snapshot_is_an_error(tmp_path: Path) -> None:
     spec = dataclasses.replace(tiny_spec(tmp_path), points=(EvalPoint(5, "office", "office", 1, 5.0, 0),))
     with pytest.raises(WallfollowError, match="no Q snapshot at episode 5"):

@@ -157,6 +157,7 @@ class Config:
     name: str = "paper"
     seed: int = 0
     snapshot_every: int = 50  # Q is saved every this many episodes (the paper: 50) and at the end
+    policy_snapshots: int | None = None  # the greedy policy: the mean of the last this many Q snapshots
     checkpoint_every_s: float = 5.0  # wall time [s] between checkpoints (also one at every Q snapshot)
     stage4_obstacle_return: bool = False  # honour `obstacle_return 0` on floorplans, as Stage 4 does
     resolution_m: float | None = None  # cell size of every world [m] (None: each world file's own)
@@ -182,6 +183,12 @@ class Config:
                 return st.resolution_m
         return self.resolution_m
 
+    @property
+    def policy_snapshot_count(self) -> int:
+        """How many of the last Q snapshots the greedy policy averages: 1 (the final Q, the paper) unless
+        ``policy_snapshots`` says more. Unset, it stays out of config.toml: older runs hash the same."""
+        return 1 if self.policy_snapshots is None else self.policy_snapshots
+
     def at_resolution(self, resolution_m: float | None) -> Config:
         """This config with every world loaded at ``resolution_m`` (``--resolution``); None: unchanged."""
         if resolution_m is None:
@@ -205,6 +212,7 @@ MAX_SPEED_MPS = 10.0  # robot.max_speed_mps (a Pioneer: 0.5); a cycle's collisio
 MAX_TURN_RATE_DEGPS = 1080.0  # robot.max_turn_rate_degps: three turns a second (a Pioneer: 90)
 MAX_LASER_RANGE_M = 1000.0
 MAX_BEAMS = 100_000
+MAX_POLICY_SNAPSHOTS = 1_000  # Q snapshots one greedy policy averages (all held in memory at once)
 NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._+-]{0,63}")  # one path component of safe characters
 
 
@@ -233,6 +241,7 @@ def validate(cfg: Config) -> Config:
     _validate_encoder(cfg.encoder)
     _validate_body(cfg)
     _check(cfg.snapshot_every >= 1, "snapshot_every", "must be >= 1")
+    _range(cfg.policy_snapshot_count, 1, MAX_POLICY_SNAPSHOTS, "policy_snapshots")
     every_s = cfg.checkpoint_every_s
     _check(every_s > 0, "checkpoint_every_s", f"must be positive, got {every_s}")
     _check(cfg.seed >= 0, "seed", f"must be >= 0, got {cfg.seed}")

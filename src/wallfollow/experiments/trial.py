@@ -37,7 +37,7 @@ REPORT_EVERY = 10  # training episodes per progress report, so a queue to anothe
 class EvalPoint:
     """One greedy evaluation of every seed of a trial."""
 
-    episode: int  # the Q snapshot evaluated (the final Q: the curriculum's last episode)
+    episode: int  # the Q snapshot evaluated; the curriculum's last episode: the run's greedy policy
     label: str  # the world's name in result keys and file names
     world: str  # a built-in name or an absolute path
     starts: int  # rollouts, one from each seeded start pose
@@ -116,28 +116,40 @@ def evaluate_points(
     doors = hospital_doors()
     per_seed: list[dict[str, dict[str, Any]]] = [{} for _ in results]
     for point in spec.points:
-        qs = [_snapshot(r, point.episode, run) for r, run in zip(results, runs, strict=True)]
+        qs = [_table(r, point.episode, run) for r, run in zip(results, runs, strict=True)]
         cfg = spec.cfg  # the map as the rollouts see it (a config may set the world's resolution)
         grid = load_map(point.world, cfg.stage4_obstacle_return, cfg.world_resolution_m(point.world)).grid
         line = wall_line_points(grid.occupied, grid.resolution_m, grid.origin_m, spec.cfg.encoder.distance_m)
         for i, rollouts in enumerate(greedy_rollouts(spec.cfg, qs, point)):
             metrics = evaluation_metrics(point.world, rollouts, qs[i], line, doors)
-            write_evaluation(runs[i], point, rollouts, metrics)
+            write_evaluation(runs[i], point, rollouts, metrics, _is_policy(results[i], point.episode))
             per_seed[i][point.key] = metrics
         if report is not None:
             report(point.starts * len(results))
     return per_seed
 
 
-def write_evaluation(run: RunDir, point: EvalPoint, rollouts: list[Rollout], metrics: dict[str, Any]) -> None:
+def write_evaluation(
+    run: RunDir, point: EvalPoint, rollouts: list[Rollout], metrics: dict[str, Any], policy: bool = False
+) -> None:
     """``eval/EPISODE-WORLD.json`` (what was evaluated, the metrics, how each rollout ended) and ``.npz``
     (the trajectories) in ``run``, in the one format ``run/evaluations.py`` writes (``wallfollow evaluate``
-    too) and ``wallfollow plot`` reads."""
-    ev = Evaluation(point.episode, point.label, point.world, point.starts, point.cap_s, point.eval_seed)
+    too) and ``wallfollow plot`` reads; ``policy``: the table was ``q/policy.npz``, not the snapshot."""
+    p = point
+    ev = Evaluation(p.episode, p.label, p.world, p.starts, p.cap_s, p.eval_seed, policy)
     save_evaluation(run, ev, rollouts, metrics)
 
 
-def _snapshot(result: TrainResult, episode: int, run: RunDir) -> NDArray[np.float64]:
+def _is_policy(result: TrainResult, episode: int) -> bool:
+    """Whether ``episode`` is the run's last and its greedy policy the mean of several snapshots."""
+    return result.policy_q is not None and episode == len(result.episodes)
+
+
+def _table(result: TrainResult, episode: int, run: RunDir) -> NDArray[np.float64]:
+    """The table evaluated at ``episode``: the snapshot, or at the last episode the run's greedy policy
+    (``policy_snapshots``: the mean of its last snapshots; by default the final Q, the same snapshot)."""
+    if _is_policy(result, episode):
+        return result.policy
     if episode not in result.snapshots:
         raise WallfollowError(
             f"no Q snapshot at episode {episode} (snapshot_every and the stages' episodes decide which "

@@ -40,6 +40,7 @@ class Evaluation:
     starts: int  # rollouts, one from each seeded start pose
     max_s: float  # time cap of each rollout [s]
     eval_seed: int  # seed of the start poses and tie-breaks
+    policy: bool = False  # the table was the run's q/policy.npz (policy_snapshots), not q/EPISODE.npz
 
     @property
     def key(self) -> str:
@@ -52,13 +53,17 @@ def world_label(world: str) -> str:
     return world if world in BUILTIN_WORLDS else Path(world).stem
 
 
-def snapshot_of(q_path: Path) -> tuple[RunDir, int] | None:
-    """(run, episode) when ``q_path`` is a snapshot ``RUN/q/EPISODE.npz`` of a run directory, else None."""
+def snapshot_of(q_path: Path) -> tuple[RunDir, int, bool] | None:
+    """(run, episode, policy) when ``q_path`` is a snapshot ``RUN/q/EPISODE.npz`` of a run directory or
+    its greedy policy ``RUN/q/policy.npz`` (policy True, episode the last snapshot's), else None."""
     q_path = Path(q_path)
     run = RunDir(q_path.parent.parent)
-    if q_path.parent.name != "q" or not q_path.stem.isdigit() or not run.config_path.is_file():
+    if q_path.parent.name != "q" or not run.config_path.is_file():
         return None
-    return run, int(q_path.stem)
+    if q_path.name == run.policy_path.name:
+        snaps = run.snapshots()
+        return (run, snaps[-1][0], True) if snaps else None
+    return (run, int(q_path.stem), False) if q_path.stem.isdigit() else None
 
 
 def measure(cfg: Config, world: str, rollouts: list[Rollout], q: NDArray[np.float64]) -> dict[str, Any]:
@@ -73,7 +78,8 @@ def save_evaluation(
     run: RunDir, ev: Evaluation, rollouts: list[Rollout], metrics: dict[str, Any]
 ) -> tuple[Path, Path]:
     """``eval/KEY.json`` and ``eval/KEY.npz`` of ``ev`` in ``run``, each written atomically; their paths."""
-    record: dict[str, Any] = {"q": run.q_path(ev.episode).name, "episode": ev.episode, "world": ev.label}
+    q_name = run.policy_path.name if ev.policy else run.q_path(ev.episode).name
+    record: dict[str, Any] = {"q": q_name, "episode": ev.episode, "world": ev.label}
     if ev.world != ev.label:
         record["world_path"] = ev.world
     record.update({"starts": ev.starts, "max_s": ev.max_s, "eval_seed": ev.eval_seed,
@@ -138,8 +144,8 @@ def evaluate_q(
     found = snapshot_of(q_path) if save else None
     if found is None:
         return EvaluationResult(rollouts, dict(rollout_metrics(rollouts, q)), ())
-    run, episode = found
+    run, episode, policy = found
     metrics = measure(cfg, world, rollouts, q)
     where = world if world in BUILTIN_WORLDS else str(Path(world).resolve())  # found again from anywhere
-    ev = Evaluation(episode, world_label(world), where, starts, max_s, eval_seed)
+    ev = Evaluation(episode, world_label(world), where, starts, max_s, eval_seed, policy)
     return EvaluationResult(rollouts, metrics, save_evaluation(run, ev, rollouts, metrics))

@@ -6,6 +6,7 @@ runs/NAME/
   meta.json       versions, seed, start/end time, throughput
   episodes.csv    one row per episode
   q/EPISODE.npz   Q and visit counts every `snapshot_every` episodes and at the end (no pickle)
+  q/policy.npz    with policy_snapshots > 1: the mean of the last policy_snapshots snapshots, the run's policy
   checkpoint.npz  everything needed to resume bit-identically (see ``checkpoint.py``)
   eval/           greedy evaluations: EPISODE-WORLD.json and .npz (see ``evaluations.py``)
 ```
@@ -250,7 +251,15 @@ class RunDir:
                 out.append((int(p.stem), p))
         return out
 
+    @property
+    def policy_path(self) -> Path:
+        """``q/policy.npz``: the mean of the last ``policy_snapshots`` Q snapshots, when the config asks."""
+        return self.q_dir / "policy.npz"
+
     def final_q_path(self) -> Path:
+        """The run's greedy policy: ``q/policy.npz`` if training wrote one, else the last Q snapshot."""
+        if self.policy_path.is_file():
+            return self.policy_path
         snaps = self.snapshots()
         if not snaps:
             raise WallfollowError("run has no Q snapshot (q/*.npz)", str(self.path))

@@ -29,7 +29,7 @@ from wallfollow.run import _kernels
 from wallfollow.run.checkpoint import Checkpoint, Checkpointer
 from wallfollow.run.noise import NoiseAhead
 from wallfollow.run.replay import failure_starts
-from wallfollow.run.rundir import RunDir
+from wallfollow.run.rundir import RunDir, load_q, save_npz
 from wallfollow.task.encoding import StateEncoder
 from wallfollow.task.task import ENDS, WallFollowTasks
 
@@ -82,6 +82,12 @@ class TrainResult:
     wall_s: float = 0.0
     snapshots: dict[int, NDArray[np.float64]] = field(default_factory=dict)  # taken by this process
     stopped: bool = False  # a stop request ended it early, after a checkpoint
+    policy_q: NDArray[np.float64] | None = None  # mean of the last policy_snapshots snapshots, if > 1
+
+    @property
+    def policy(self) -> NDArray[np.float64]:
+        """The greedy policy's table: the averaged snapshots when the config asks for them, else Q."""
+        return self.q if self.policy_q is None else self.policy_q
 
     @property
     def sim_s(self) -> float:
@@ -276,6 +282,8 @@ class _Learners:
         snapshot = episode % cfg.snapshot_every == 0 or episode == len(self.plan)
         if snapshot:
             _snapshot(r, self.agent, i, episode, self.runs[i])
+        if episode == len(self.plan) and cfg.policy_snapshot_count > 1:  # before the last checkpoint
+            r.policy_q = _average_policy(r, self.runs[i], cfg, episode, self.agent.visits[i])
         if self.progress is not None:
             self.progress(i, log, r.states)
         asked = self.stopping or (self.stop is not None and self.stop())
@@ -313,6 +321,27 @@ def _restore(ck: Checkpoint, agent: Learner, i: int, rng: np.random.Generator, r
     rng.bit_generator.state = ck.rng_state
     result.episodes = [EpisodeLog.from_row(r) for r in ck.rows()]
     result.states = ck.states
+
+
+def snapshot_episodes(cfg: Config, total: int) -> list[int]:
+    """The episodes after which Q is snapshot: every ``snapshot_every`` and the last."""
+    return [e for e in range(1, total + 1) if e % cfg.snapshot_every == 0 or e == total]
+
+
+def _average_policy(
+    result: TrainResult, run: RunDir | None, cfg: Config, total: int, visits: NDArray[np.int64]
+) -> NDArray[np.float64]:
+    """The mean of the last ``policy_snapshots`` Q snapshots (read back from the run for those an earlier,
+    resumed process took), written to ``q/policy.npz`` before the run's last checkpoint, so a run that
+    resumes as finished has it: averaging the iterates of a constant step size steadies the greedy policy
+    in states whose actions are nearly tied."""
+    chosen = snapshot_episodes(cfg, total)[-cfg.policy_snapshot_count :]
+    tables = [result.snapshots[e] if e in result.snapshots or run is None else load_q(run.q_path(e))[0]
+              for e in chosen]  # fmt: skip
+    policy: NDArray[np.float64] = np.mean(tables, axis=0)
+    if run is not None:
+        save_npz(run.policy_path, q=policy, visits=visits, episode=np.array(total))
+    return policy
 
 
 def _snapshot(result: TrainResult, agent: Learner, i: int, episode: int, run: RunDir | None) -> None:

@@ -44,8 +44,8 @@ def generated_seed(name: str | Path) -> int | None:
 
 
 def is_world_file(name: str) -> bool:
-    """Whether a world name is a path to a file (not a built-in or a generated world)."""
-    return name not in BUILTIN_WORLDS and generated_seed(name) is None
+    """Whether a world name is a path to a file (not a built-in world or a ``generated:`` one)."""
+    return name not in BUILTIN_WORLDS and not name.startswith(GENERATED_PREFIX)
 
 
 def builtin_world_path(name: str) -> Path:
