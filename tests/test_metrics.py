@@ -161,3 +161,16 @@ def test_top_room_entry_in_office() -> None:
     inside = hand_rollout(np.array([[0.0, 0.0], [(x0 + x1) / 2, (y0 + y1) / 2]]), [FORWARD])
     outside = hand_rollout(np.array([[0.0, 0.0], [0.0, 1.0]]), [FORWARD])
     assert extra_metrics("office", [inside, outside], None)["top_room_entry_share"] == 0.5
+
+
+def test_cap_share_counts_stalls_and_lost_walls_as_failures() -> None:
+    xy = straight_run().poses[:, :2]
+    runs = [
+        straight_run(),
+        hand_rollout(xy, [FORWARD] * 100, "stall"),
+        hand_rollout(xy, [FORWARD] * 100, "lost_wall"),
+    ]
+    runs.append(straight_run(1.0))
+    m = rollout_metrics(runs, np.ones((81, 3)))
+    assert m["cap_share"] == 0.5
+    assert m["stalls"] == 1 and m["lost_walls"] == 1

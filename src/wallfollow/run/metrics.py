@@ -73,6 +73,8 @@ def rollout_metrics(
     """The evaluation's numbers over a set of greedy rollouts (all pooled over rollouts):
 
     time_in_band       share of states with the reward region GOOD
+    cap_share          share of rollouts that ran to the time cap: neither a stall nor a lost wall
+    lost_walls         rollouts that lost the wall
     stalls_per_100m    stall endings per 100 m travelled
     mean_survival_s    mean time [s] to a stall or to losing the wall (the time cap if neither)
     coverage           share of the wall-following line passed within 0.3 m (NaN without ``line``)
@@ -92,6 +94,8 @@ def rollout_metrics(
     return {
         "rollouts": len(rollouts),
         "time_in_band": float(good.mean()) if good.size else 0.0,
+        "cap_share": float(np.mean([r.end == "time" for r in rollouts])) if rollouts else 0.0,
+        "lost_walls": int(sum(r.end == "lost_wall" for r in rollouts)),
         "stalls": int(stalls),
         "stalls_per_100m": 100.0 * stalls / dist if dist > 0 else float(stalls > 0) * math.inf,
         "mean_survival_s": float(np.mean([r.survival_s for r in rollouts])) if rollouts else 0.0,
