@@ -221,7 +221,8 @@ def test_evaluate_bare_npz(trained: Path, capsys: pytest.CaptureFixture[str]) ->
 
 def test_evaluate_text_output(trained: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """Without --json: a title, a table header, one row per start ending with how it ended, a summary
-    line (time in band, stalls per 100 m, share reaching the cap) and where it was saved."""
+    line (time in band, the share reaching the cap next to it with its stalls and lost walls, stalls per
+    100 m) and where it was saved."""
     argv = ["evaluate", str(trained), "--world", "office", "--episodes", "3", "--max-s", "5", "--no-save"]
     assert main(argv) == 0
     lines = capsys.readouterr().out.splitlines()
@@ -233,7 +234,10 @@ def test_evaluate_text_output(trained: Path, capsys: pytest.CaptureFixture[str])
     summary = lines[5]
     assert summary.startswith("time in band ") and "stalls per 100 m" in summary
     capped = sum(r[-1] == "time" for r in rows)
-    assert f"{capped}/3 ({capped / 3:.0%}) reached the 5 s cap" in summary
+    stalls, lost = (sum(r[-1] == end for r in rows) for end in ("stall", "lost_wall"))
+    band = summary.split(", ", 1)[1]  # the cap share right after time in band, stalls and lost walls in it
+    assert band.startswith(f"{capped}/3 ({capped / 3:.0%}) reached the 5 s cap ({stalls} stall")
+    assert f" {lost} lost wall" in band
     assert not (trained / "eval" / "4-office.json").exists()  # --no-save
 
 

@@ -24,15 +24,38 @@ def _trained(config: str) -> tuple[tuple[Config, TrainResult], ...]:
     return tuple(zip(cfgs, train_many(cfgs), strict=True))
 
 
+def _assert_clean(cfg: Config, q: np.ndarray, seed: int, when: str) -> None:
+    """Greedy for 120 s from 10 seeded starts: >= 8 runs reach the cap (no stall, no lost wall), the
+    reward region GOOD >= 70% of states."""
+    rollouts = evaluate_policy(cfg, GreedyPolicy(q), "small_room", episodes=10, max_s=120.0, seed=seed)
+    capped = sum(r.end == "time" for r in rollouts)
+    good = float(np.concatenate([r.reward_region_good for r in rollouts]).mean())
+    assert clean_follower(rollouts), f"seed {seed} {when}: {capped}/10 runs to the cap, GOOD {good:.0%}"
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("seed", SEEDS)
-def test_robust_learns_a_clean_wall_follower(seed: int) -> None:
-    """Greedy for 120 s from 10 seeded starts: no stall in >= 8, the reward region GOOD >= 70% of states."""
+def test_robust_learns_a_clean_wall_follower_in_stage_1(seed: int) -> None:
+    """After stage 1 (600 small-room episodes) every seed is a clean follower in the small room."""
     cfg, result = _trained("robust")[seed]
-    rollouts = evaluate_policy(cfg, GreedyPolicy(result.q), "small_room", episodes=10, max_s=120.0, seed=seed)
-    no_stall = sum(r.end != "stall" for r in rollouts)
-    good = float(np.concatenate([r.reward_region_good for r in rollouts]).mean())
-    assert clean_follower(rollouts), f"seed {seed}: {no_stall}/10 runs without a stall, GOOD {good:.0%}"
+    _assert_clean(cfg, result.snapshots[cfg.stages[0].episodes], seed, "after stage 1")
+
+
+FORGETS = pytest.mark.xfail(
+    strict=True,
+    reason="measured not to hold (issue 15): robust seed 0 runs to the cap from all 10 starts after stage 1, "
+    "but after the 48 greedy office episodes 9 of the 10 lose the wall in the small room (stage 2 forgets); "
+    "the criterion counted only stalls before, and called it clean. Strict: should it start to hold, this "
+    "fails and the finding must be revisited.",
+)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [pytest.param(0, marks=FORGETS), *SEEDS[1:]])
+def test_robust_final_policy_is_a_clean_wall_follower(seed: int) -> None:
+    """The final policy (after stage 2) too, on every seed but the one measured to forget."""
+    cfg, result = _trained("robust")[seed]
+    _assert_clean(cfg, result.q, seed, "after stage 2")
 
 
 @pytest.mark.slow

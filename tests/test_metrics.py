@@ -11,6 +11,7 @@ import pytest
 from wallfollow.run.evaluate import Rollout, load_trajectories, save_rollouts
 from wallfollow.run.metrics import (
     OFFICE_TOP_ROOMS,
+    clean_follower,
     coverage,
     door_crossings,
     extra_metrics,
@@ -174,3 +175,22 @@ def test_cap_share_counts_stalls_and_lost_walls_as_failures() -> None:
     m = rollout_metrics(runs, np.ones((81, 3)))
     assert m["cap_share"] == 0.5
     assert m["stalls"] == 1 and m["lost_walls"] == 1
+
+
+@pytest.mark.parametrize(
+    ("ends", "good", "clean"),
+    [
+        (["time"] * 8 + ["stall"] * 2, True, True),  # 8 of 10 to the cap
+        (["time"] * 8 + ["lost_wall"] * 2, True, True),
+        (["time"] * 7 + ["lost_wall"] * 3, True, False),  # no stall anywhere, but 3 lost walls: not clean
+        (["time"] * 7 + ["stall", "lost_wall", "lost_wall"], True, False),
+        (["time"] * 10, False, False),  # every run to the cap, never in the band
+    ],
+)
+def test_a_clean_follower_reaches_the_cap_in_8_of_10_runs(ends: list[str], good: bool, clean: bool) -> None:
+    """The criterion counts a lost wall as a failure just as a stall: the share of runs to the time cap
+    must be >= 0.8, and the reward region GOOD >= 70% of the states."""
+    xy = straight_run().poses[:, :2]
+    runs = [hand_rollout(xy, [FORWARD] * 100, end, good) for end in ends]
+    assert clean_follower(runs) is clean
+    assert clean_follower([]) is False

@@ -43,10 +43,13 @@ def test_reproduce_writes_a_complete_report(tmp_path: Path) -> None:
                 record = json.loads((evals / f"{key}.json").read_text())
                 assert record["metrics"]["rollouts"] == 2
                 assert (evals / f"{key}.npz").is_file()
-    for metric in ("time_in_band", "stalls_per_100m", "mean_survival_s", "coverage", "mean_speed_mps",
-                   "distance_m", "oscillation_per_m", "states_visited", "zero_q_share",
-                   "top_room_entry_share", "door_passage_share"):  # fmt: skip
+    for metric in ("time_in_band", "cap_share", "stalls_per_100m", "lost_walls", "mean_survival_s",
+                   "coverage", "mean_speed_mps", "distance_m", "oscillation_per_m", "states_visited",
+                   "zero_q_share", "top_room_entry_share", "door_passage_share"):  # fmt: skip
         assert f"| {metric} |" in report
+    rows = [line.split(" |")[0] for line in report.splitlines() if line.startswith("| ")]
+    assert rows.count("| cap_share") == 2 and rows[rows.index("| time_in_band") + 1] == "| cap_share"
+    assert "runs reach the time cap, a stall and a lost wall both fail" in report
     assert "## The paper's claims against the numbers" in report
     verdicts = ("reproduced**", "inconclusive**", "not measured**")
     assert sum(report.count(v) for v in verdicts) >= 16  # 8 claims x 2 configs
@@ -83,6 +86,7 @@ def test_reproduce_beyond_adds_the_future_work_section(tmp_path: Path) -> None:
     assert "## Beyond the paper" in report
     assert "### No reward while turning" in report and "### Failure-replay starts" in report
     assert report.count("In short, against") == 2
+    assert "| time in band (office) | share of runs to the time cap (office) |" in report
     for sweep in ("no_turn_reward", "failure_replay"):
         assert (out / "beyond" / sweep / "sweep.md").is_file()
         assert f"(beyond/{sweep}/sweep.md)" in report

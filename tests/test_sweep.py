@@ -71,11 +71,11 @@ def test_the_pool_writes_one_table_whatever_the_jobs(
     assert outputs(tmp_path / "jobs1") == outputs(out)
     md = (out / "sweep.md").read_text(encoding="utf-8")
     assert md.startswith("# Sweep `tiny`\n\nDoes a larger step size help on a tiny budget?\n")
-    assert "| base | variant | n | time_in_band | stalls_per_100m | mean_survival_s | coverage |" in md
+    assert "| base | variant | n | time_in_band | cap share | stalls_per_100m | mean_survival_s |" in md
     for base in ("paper", "robust"):
         for name in ("α 0.1 (paper)", "α 0.5"):
             assert f"| {base} | {name} | 2 | " in md
-    for metric in ("time_in_band", "mean_survival_s", "clean_follower", "zero_q_share"):
+    for metric in ("time_in_band", "cap_share", "mean_survival_s", "clean_follower", "zero_q_share"):
         assert (out / "figures" / f"{metric}-small_room.png").stat().st_size > 5000
     run = out / "robust" / "alpha-0.5" / "seed-1"
     for name in ("config.toml", "episodes.csv", "result.json", "q/00012.npz"):

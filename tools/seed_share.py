@@ -1,10 +1,11 @@
 """How many training seeds learn a clean wall follower: the measurement behind the `robust` config.
 
 For each seed: train the config's full curriculum, then run the greedy policy in `small_room` for 120 s
-from 10 seeded start poses; a seed passes when at least 8 runs have no stall and the reward region reads
-GOOD for at least 70% of all states. Also prints the mean greedy episode length and survival time (to a
-stall or to where the wall was lost) of the trained policy and of the untrained (all-zero Q) policy from the
-same starts, and how many seeds survive at least 3x as long as the untrained policy.
+from 10 seeded start poses; a seed passes when at least 8 runs reach the time cap (a stall and a lost wall
+both fail) and the reward region reads GOOD for at least 70% of all states (`metrics.clean_follower`).
+Also prints the mean greedy episode length and survival time (to a stall or to where the wall was lost) of
+the trained policy and of the untrained (all-zero Q) policy from the same starts, and how many seeds survive
+at least 3x as long as the untrained policy.
 
     python tools/seed_share.py --config paper --seeds 20 [--set agent.gamma=0.9 ...]
 """
@@ -47,6 +48,7 @@ def main() -> None:
                 "seed": seed,
                 "clean": clean_follower(trained),
                 "no_stall_runs": sum(r.end != "stall" for r in trained),
+                "capped_runs": sum(r.end == "time" for r in trained),
                 "good_fraction": round(float(states.mean()), 3),
                 "mean_episode_s": round(float(np.mean([r.sim_s for r in trained])), 2),
                 "untrained_mean_episode_s": round(float(np.mean([r.sim_s for r in untrained])), 2),

@@ -32,18 +32,27 @@ class Idea:
     measures: tuple[tuple[str, str], ...]  # (world, metric)
 
 
+def _beside_time_in_band(*measures: tuple[str, str]) -> tuple[tuple[str, str], ...]:
+    """``measures`` with the cap share next to every time in band: a run that loses the wall has failed,
+    however long it stayed in the band before."""
+    out: list[tuple[str, str]] = []
+    for world, metric in measures:
+        out += [(world, metric), (world, "cap_share")] if metric == "time_in_band" else [(world, metric)]
+    return tuple(out)
+
+
 OFFICE, HOSPITAL = "office", "hospital"
 IDEAS = (
-    Idea("regions", "Finer front regions",
-         ((OFFICE, "hallway_oscillation_per_m"), (OFFICE, "time_in_band"), (HOSPITAL, "stalls_per_100m"))),
-    Idea("no_turn_reward", "No reward while turning",
-         ((OFFICE, "hallway_oscillation_per_m"), (OFFICE, "oscillation_per_m"), (OFFICE, "time_in_band"))),
-    Idea("failure_replay", "Failure-replay starts",
-         ((HOSPITAL, "stalls_per_100m"), (HOSPITAL, "time_in_band"), (HOSPITAL, "zero_q_share"))),
-    Idea("gamma_lambda", "Discount γ and trace decay λ",
-         ((OFFICE, "time_in_band"), (OFFICE, "stalls_per_100m"), (HOSPITAL, "time_in_band"))),
-    Idea("algorithms", "Other learners and a hand-written rule",
-         ((OFFICE, "time_in_band"), (HOSPITAL, "stalls_per_100m"))),
+    Idea("regions", "Finer front regions", _beside_time_in_band(
+        (OFFICE, "hallway_oscillation_per_m"), (OFFICE, "time_in_band"), (HOSPITAL, "stalls_per_100m"))),
+    Idea("no_turn_reward", "No reward while turning", _beside_time_in_band(
+        (OFFICE, "hallway_oscillation_per_m"), (OFFICE, "oscillation_per_m"), (OFFICE, "time_in_band"))),
+    Idea("failure_replay", "Failure-replay starts", _beside_time_in_band(
+        (HOSPITAL, "stalls_per_100m"), (HOSPITAL, "time_in_band"), (HOSPITAL, "zero_q_share"))),
+    Idea("gamma_lambda", "Discount γ and trace decay λ", _beside_time_in_band(
+        (OFFICE, "time_in_band"), (OFFICE, "stalls_per_100m"), (HOSPITAL, "time_in_band"))),
+    Idea("algorithms", "Other learners and a hand-written rule", _beside_time_in_band(
+        (OFFICE, "time_in_band"), (HOSPITAL, "stalls_per_100m"))),
 )  # fmt: skip
 
 IDEA_NAMES = tuple(idea.sweep for idea in IDEAS)
@@ -52,6 +61,7 @@ LABELS = {
     "hallway_oscillation_per_m": "turn switches per m in the top hallway",
     "oscillation_per_m": "turn switches per m",
     "time_in_band": "time in band",
+    "cap_share": "share of runs to the time cap",
     "stalls_per_100m": "stalls per 100 m",
     "zero_q_share": "share of visits to all-zero Q rows",
 }
@@ -110,7 +120,7 @@ def _direction(iv: Interval) -> str:
 
 def idea_summary(idea: Idea, result: SweepResult) -> str:
     """One sentence: for each variant, on how many (base, measure) pairs it is better or worse than the
-    baseline (better: lower stalls, oscillation and all-zero visits; higher time in band)."""
+    baseline (better: lower stalls, oscillation and all-zero visits; higher time in band and cap share)."""
     baseline = result.variant_names[0]
     parts = []
     for variant in result.variant_names[1:]:

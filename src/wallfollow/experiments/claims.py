@@ -119,13 +119,13 @@ def _small_room(values: Values, s1: int) -> str:
     k1s = f"{s1}-small_room"
     clean = values(k1s, "clean_follower")
     share = Interval.of_share(int(sum(clean.values())), len(clean))
-    tib = _mean(values, k1s, "time_in_band")
+    tib, cap = _mean(values, k1s, "time_in_band"), _mean(values, k1s, "cap_share")
     return (
         f"*After {s1} episodes it follows the wall in the small room (Fig. 2).* "
         f"{_bold(exceeds(share, 0.5))}: "
         f"{int(sum(clean.values()))}/{len(clean)} seeds are clean followers there, share "
-        f"{share.text(percent=True)}; time in band {tib.text()}. (Reproduced when the share's interval "
-        "is above one half.)"
+        f"{share.text(percent=True)}; time in band {tib.text()}, share of runs to the time cap "
+        f"{cap.text(percent=True)}. (Reproduced when the share's interval is above one half.)"
     )
 
 
@@ -169,6 +169,7 @@ def _hospital(values: Values, s2: int) -> list[str]:
     k2o, k2h = f"{s2}-office", f"{s2}-hospital"
     door = _mean(values, k2h, "door_passage_share")
     tib6, st6 = _mean(values, k2h, "time_in_band"), _mean(values, k2h, "stalls_per_100m")
+    cap6 = _mean(values, k2h, "cap_share")
     z6, z5 = _mean(values, k2h, "zero_q_share"), _mean(values, k2o, "zero_q_share")
     dz = paired(values, (k2h, "zero_q_share"), (k2o, "zero_q_share"))
     return [
@@ -176,9 +177,9 @@ def _hospital(values: Values, s2: int) -> list[str]:
         f"share of rollouts through any door {door.text(percent=True)}. (Reproduced when the interval is "
         "below one half.)",
         f"*In the hospital it usually follows the wall but sometimes collides (Fig. 6).* "
-        f"{_bold(all_of(exceeds(tib6, 0.5), exceeds(st6, 0.0)))}: time in band {tib6.text()}, "
-        f"{st6.text()} stalls per 100 m. (Reproduced when time in band is above one half and stalls above "
-        "0.)",
+        f"{_bold(all_of(exceeds(tib6, 0.5), exceeds(st6, 0.0)))}: time in band {tib6.text()}, share of "
+        f"runs to the time cap {cap6.text(percent=True)}, {st6.text()} stalls per 100 m. (Reproduced "
+        "when time in band is above one half and stalls above 0.)",
         f"*In the hospital it meets many '0' states (Q row all zero).* "
         f"{_bold(all_of(exceeds(dz, 0.0), exceeds(z6, 0.05)))}: share of state visits {z6.text(3)} there "
         f"against {z5.text(3)} in the office, per-seed difference {dz.text(3)}. (Reproduced when the "

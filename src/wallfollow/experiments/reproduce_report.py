@@ -26,14 +26,15 @@ from wallfollow.run.rundir import RunDir, atomic_write_text, load_q
 from wallfollow.sim.maps import load_map
 
 METRIC_NAMES = (
-    "time_in_band", "stalls_per_100m", "mean_survival_s", "coverage", "mean_speed_mps", "distance_m",
-    "oscillation_per_m", "states_visited", "zero_q_share",
+    "time_in_band", "cap_share", "stalls_per_100m", "lost_walls", "mean_survival_s", "coverage",
+    "mean_speed_mps", "distance_m", "oscillation_per_m", "states_visited", "zero_q_share",
 )  # fmt: skip
 EXTRA_NAMES = (
     "top_room_entry_share", "hallway_oscillation_per_m", "hallway_speed_mps", "elsewhere_oscillation_per_m",
     "elsewhere_speed_mps", "door_passage_share", "door_passages",
 )  # fmt: skip
-DIGITS = {"time_in_band": 3, "stalls_per_100m": 2, "mean_survival_s": 1, "coverage": 3, "mean_speed_mps": 3,
+DIGITS = {"time_in_band": 3, "cap_share": 2, "lost_walls": 1, "stalls_per_100m": 2, "mean_survival_s": 1,
+          "coverage": 3, "mean_speed_mps": 3,
           "distance_m": 1, "oscillation_per_m": 2, "states_visited": 1, "zero_q_share": 3,
           "top_room_entry_share": 2, "hallway_oscillation_per_m": 2, "hallway_speed_mps": 3,
           "elsewhere_oscillation_per_m": 2, "elsewhere_speed_mps": 3, "door_passage_share": 2,
@@ -105,8 +106,9 @@ def _config_table(results: Results, name: str, plan: list[tuple[int, str]], n_se
     lines = [
         f"## Config `{name}`",
         "",
-        f"Clean wall follower (`metrics.clean_follower` in small_room: no stall in >= 8 runs and "
-        f"reward region GOOD >= 70%): **{int(sum(clean1))}/{len(clean1)} seeds after {s1} episodes, "
+        f"Clean wall follower (`metrics.clean_follower` in small_room: >= 80% of runs reach the time cap, "
+        f"a stall and a lost wall both fail, and the reward region GOOD >= 70%): "
+        f"**{int(sum(clean1))}/{len(clean1)} seeds after {s1} episodes, "
         f"{int(sum(clean2))}/{len(clean2)} after {s2}**.",
         "",
         "| metric | " + " | ".join(f"{k.replace('-', ' ep, ')}" for k in keys) + " |",
@@ -142,7 +144,8 @@ def _config_figures(
         m = evals[key]
         title = (
             f"{name}, seed {seed}: {caption}\n{counted(m['rollouts'], 'greedy run')}, time in band "
-            f"{m['time_in_band']:.2f}, {counted(m['stalls'], 'stall')}, coverage {m['coverage']:.2f}"
+            f"{m['time_in_band']:.2f}, cap share {m['cap_share']:.2f}, {counted(m['stalls'], 'stall')}, "
+            f"coverage {m['coverage']:.2f}"
         )
         trajectories = load_trajectories(run.path / "eval" / f"{key}.npz")
         p = plot_trajectories(

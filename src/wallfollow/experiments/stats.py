@@ -32,6 +32,8 @@ NON_NEGATIVE = (0.0, math.inf)
 BOUNDS: dict[str, tuple[float, float]] = {
     "rollouts": NON_NEGATIVE,
     "time_in_band": SHARE,
+    "cap_share": SHARE,
+    "lost_walls": NON_NEGATIVE,
     "stalls": NON_NEGATIVE,
     "stalls_per_100m": NON_NEGATIVE,
     "mean_survival_s": NON_NEGATIVE,

@@ -16,6 +16,7 @@ from wallfollow.run.rundir import atomic_write_text
 # The table's columns: (metric in result.json, column header, axis label with units, digits)
 TABLE_METRICS = (
     ("time_in_band", "time_in_band", "time in band [share of states]", 3),
+    ("cap_share", "cap share", "runs reaching the time cap [share]", 2),
     ("stalls_per_100m", "stalls_per_100m", "stalls per 100 m travelled", 2),
     ("mean_survival_s", "mean_survival_s", "mean survival [s]", 1),
     ("coverage", "coverage", "coverage [share of the wall line]", 3),
@@ -58,9 +59,10 @@ def _intro(sweep: Sweep, table: Mapping[str, Any]) -> list[str]:
         f"{len(sweep.seeds)} training seeds ({seed_ranges(sweep.seeds)}) per (base, variant), trained in "
         f"lockstep; each seed's final Q run greedily in {', '.join(f'`{w}`' for w in worlds)} from "
         f"{sweep.starts} seeded start poses (evaluation seed {sweep.eval_seed}, the same starts for every "
-        f"seed), time cap {sweep.cap_s:g} s. {EXPLAINED} *clean share*: the share of seeds whose final "
-        "policy is a clean wall follower in that world (`metrics.clean_follower`: no stall in at least 8 "
-        "runs and the reward region GOOD at least 70% of the time).",
+        f"seed), time cap {sweep.cap_s:g} s. {EXPLAINED} *cap share*: the share of runs that reach the "
+        "time cap (a stall and a lost wall both fail). *clean share*: the share of seeds whose final "
+        "policy is a clean wall follower in that world (`metrics.clean_follower`: at least 80% of its "
+        "runs reach the cap and the reward region is GOOD at least 70% of the time).",
         "",
         "## Variants",
         "",

@@ -18,13 +18,16 @@ from wallfollow.run.evaluate import Rollout
 from wallfollow.task.reward import LEFT, RIGHT
 
 
-def clean_follower(rollouts: list[Rollout], min_no_stall: int = 8, min_good: float = 0.7) -> bool:
-    """The learning criterion: no stall in at least ``min_no_stall`` rollouts and the reward region
-    GOOD for at least ``min_good`` of all their states."""
-    no_stall = sum(r.end != "stall" for r in rollouts)
+def clean_follower(rollouts: list[Rollout], min_cap_share: float = 0.8, min_good: float = 0.7) -> bool:
+    """The learning criterion: at least ``min_cap_share`` of the rollouts run to the time cap (a stall and
+    a lost wall both fail: 8 of 10) and the reward region is GOOD for at least ``min_good`` of all their
+    states."""
+    if not rollouts:
+        return False
+    capped = sum(r.end == "time" for r in rollouts)
     states = sum(r.reward_region_good.size for r in rollouts)
     good = sum(int(r.reward_region_good.sum()) for r in rollouts)
-    return no_stall >= min_no_stall and states > 0 and good / states >= min_good
+    return capped / len(rollouts) >= min_cap_share and states > 0 and good / states >= min_good
 
 
 COVERAGE_RADIUS_M = 0.3  # a wall-line point counts as covered when a trajectory passes this close

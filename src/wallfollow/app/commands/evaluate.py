@@ -13,7 +13,7 @@ from wallfollow.app.commands import EXIT_OK
 from wallfollow.run.bag_writer import check_new_bag, write_rollout_bag
 from wallfollow.run.evaluations import EvaluationResult, evaluate_q
 from wallfollow.run.runs import load_policy
-from wallfollow.task.task import END_STALL, END_TIME
+from wallfollow.task.task import END_LOST_WALL, END_STALL, END_TIME
 
 
 def run(args: argparse.Namespace) -> int:
@@ -49,7 +49,8 @@ HEADER = ("start", "x [m]", "y [m]", "θ [°]", "time [s]", "distance [m]", "in 
 
 def format_table(result: EvaluationResult, max_s: float) -> str:
     """A header, one row per start (its pose, time, distance, share of states in the band, end) and a
-    summary line: time in band, stalls per 100 m, and how many ran to the time cap."""
+    summary line: time in band, how many ran to the time cap beside it (a stall and a lost wall both
+    fail), and stalls per 100 m."""
     rows: list[tuple[Any, ...]] = []
     for i, r in enumerate(result.rollouts):
         x, y, theta = (float(v) for v in r.poses[0])
@@ -62,10 +63,11 @@ def format_table(result: EvaluationResult, max_s: float) -> str:
     n = len(result.rollouts)
     capped = sum(r.end == END_TIME for r in result.rollouts)
     stalls = sum(r.end == END_STALL for r in result.rollouts)
+    lost = sum(r.end == END_LOST_WALL for r in result.rollouts)
     m = result.metrics
     lines.append(
-        f"time in band {m['time_in_band']:.2f}, {m['stalls_per_100m']:.2f} stalls per 100 m "
-        f"({stalls} {'stall' if stalls == 1 else 'stalls'}), {capped}/{n} "
-        f"({capped / max(n, 1):.0%}) reached the {max_s:g} s cap"
+        f"time in band {m['time_in_band']:.2f}, {capped}/{n} ({capped / max(n, 1):.0%}) reached the "
+        f"{max_s:g} s cap ({stalls} {'stall' if stalls == 1 else 'stalls'}, {lost} lost "
+        f"{'wall' if lost == 1 else 'walls'}), {m['stalls_per_100m']:.2f} stalls per 100 m"
     )
     return "\n".join(lines)
