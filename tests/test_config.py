@@ -83,11 +83,34 @@ def test_robust_differs_from_paper_only_where_marked() -> None:
     assert robust["name"] == "robust"
 
 
+def test_generalist_differs_from_robust_only_where_marked() -> None:
+    """generalist.toml changes exactly the keys marked CHANGED and adds one stage marked ADDED: 1000
+    episodes on generated buildings 0-199, which validation expands into 200 stages of 5, all trained on
+    maps disjoint from the test set; every change names the measurement that earned it, (M?) until then."""
+    robust, generalist = load_config("robust"), load_config("generalist")
+    assert generalist.stages[:2] == robust.stages
+    added = generalist.stages[2:]
+    assert [s.world for s in added] == [f"generated:{i}" for i in range(200)]
+    stages = {(s.episodes, s.epsilon, s.starts, s.replay_probes, s.replay_probe_s) for s in added}
+    assert stages == {(5, 0.05, "failure_replay", 5, 300.0)}
+    head = dataclasses.replace(generalist, stages=robust.stages)
+    a, b = _flat(to_dict(robust, keep_none=True)), _flat(to_dict(head, keep_none=True))
+    assert a.keys() == b.keys()
+    differing = {k for k in a if a[k] != b[k]}
+    text = builtin_config_path("generalist").read_text(encoding="utf-8")
+    assert differing == _keys_marked_changed(text) | {"name"}
+    assert {"agent.gamma", "policy_snapshots", "reward.variant"} <= differing
+    assert text.count("# ADDED") == 1 and "[[stages]]                     # ADDED" in text
+    marked = [line for line in text.splitlines() if "# CHANGED" in line or "# ADDED" in line]
+    assert len(marked) == 5 and all("(M?)" in line for line in marked)
+
+
 @pytest.mark.parametrize(
     "cfg",
     [
         Config(),
         load_config("robust"),
+        load_config("generalist"),
         Config(
             name="custom",
             seed=12,
@@ -96,7 +119,7 @@ def test_robust_differs_from_paper_only_where_marked() -> None:
             stages=(StageConfig("h", "hospital", 3, 0.25, 7.5),),
         ),
     ],
-    ids=["paper", "robust", "custom"],
+    ids=["paper", "robust", "generalist", "custom"],
 )
 def test_toml_round_trip(cfg: Config) -> None:
     """to_toml then from_toml_text gives an equal Config (every field, tuples included)."""

@@ -21,7 +21,7 @@ from wallfollow.sim.maps import (
     resolve_world,
 )
 
-BUILTIN_CONFIGS = ("paper", "robust")
+BUILTIN_CONFIGS = ("paper", "robust", "generalist")
 MAX_SEEDS = 100_000  # seeds one spec may name (a lockstep run takes at most 10,000 of them)
 
 

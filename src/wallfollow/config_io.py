@@ -120,7 +120,7 @@ def builtin_config_path(name: str) -> Path:
 
 
 def load_config(name_or_path: str | Path) -> Config:
-    """A built-in config by name (``paper``, ``robust``) or a TOML file."""
+    """A built-in config by name (``paper``, ``robust``, ``generalist``) or a TOML file."""
     if isinstance(name_or_path, str) and name_or_path in BUILTIN_CONFIGS:
         path = builtin_config_path(name_or_path)
     else:

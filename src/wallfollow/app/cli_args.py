@@ -28,7 +28,7 @@ def command(
 
 # The built-in names the shell completes (tests/test_cli_more.py checks them against the package's own).
 WORLD_NAMES = ("small_room", "office", "hospital")
-CONFIG_NAMES = ("paper", "robust")
+CONFIG_NAMES = ("paper", "robust", "generalist")
 SWEEP_NAMES = ("algorithms", "failure_replay", "gamma_lambda", "no_turn_reward", "regions")
 
 

@@ -120,7 +120,7 @@ def add_train(subparsers: Subparsers) -> None:
         "same files as an uninterrupted run.",
     )
     completes(
-        p.add_argument("--config", default=None, help="built-in config (paper, robust) or a TOML file"),
+        p.add_argument("--config", default=None, help="built-in (paper, robust, generalist) or a TOML file"),
         *CONFIG_NAMES,
     )
     seeds = p.add_mutually_exclusive_group()

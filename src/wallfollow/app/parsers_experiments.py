@@ -141,7 +141,7 @@ def add_config(subparsers: Subparsers) -> None:
     show = actions.add_parser("show", help="print the resolved config as TOML")
     completes(
         show.add_argument(
-            "config", metavar="NAME_OR_FILE", help="built-in config (paper, robust) or a TOML file"
+            "config", metavar="NAME_OR_FILE", help="built-in (paper, robust, generalist) or a TOML file"
         ),
         *CONFIG_NAMES,
     )
