@@ -46,7 +46,8 @@ def test_reproduce_replaces_its_output_whole_or_refuses(
     assert _reproduce(out, "--force") == 0  # a 1-seed rerun: the older seed-1 and notes are gone
     assert sorted(p.name for p in (out / "paper").iterdir()) == ["seed-0"]
     assert not (out / "notes.txt").exists() and (out / "report.md").is_file()
-    assert [r["seed"] for r in json.loads((out / "results.json").read_text())] == [0]
+    runs = [(r["config"], r["seed"]) for r in json.loads((out / "results.json").read_text())]
+    assert runs == [("paper", 0), ("hand_written", 0)]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["rep"]  # no staging or old folder left
 
 

@@ -15,6 +15,7 @@ from wallfollow.experiments.plots import (
     plot_learning_curves,
     plot_trajectories,
     plot_value_function,
+    stage_groups,
     state_grid,
     trajectories_figure,
 )
@@ -123,3 +124,13 @@ def test_trajectory_legend_is_beside_the_map(tmp_path: Path) -> None:
 def test_counted_says_one_or_many() -> None:
     assert [counted(n, "run") for n in (0, 1, 2)] == ["0 runs", "1 run", "2 runs"]
     assert counted(1, "greedy run") == "1 greedy run" and counted(3, "base") == "3 bases"
+
+
+def test_the_stages_of_one_generated_range_are_one_stage_in_the_learning_curves() -> None:
+    """generated:0-199 expands into stages generated-0 .. generated-199: the curves mark them as one,
+    and leave alone stage names that only end in a number."""
+    names = ["small_room", "office", *[f"generated-{i}" for i in range(200) for _ in range(5)]]
+    groups = stage_groups(names)
+    assert groups[:2] == ["small_room", "office"] and set(groups[2:]) == {"generated-0..199"}
+    assert stage_groups(["a-1", "b", "a-2"]) == ["a-1", "b", "a-2"]
+    assert stage_groups(["office-2", "office-3", "hospital"]) == ["office-2..3", "office-2..3", "hospital"]

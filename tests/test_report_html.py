@@ -25,13 +25,14 @@ LAPTOP_PX = (1366, 768)
 
 @pytest.fixture(scope="module")
 def reproduced(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
-    """A tiny reproduce (both configs, one seed each, 3 s animations): its folder and its stderr."""
+    """A tiny reproduce (paper and robust, one seed each, beside the rule, 3 s animations): its folder and
+    its stderr."""
     out = tmp_path_factory.mktemp("report") / "rep"
     sets = [a for s in TINY for a in ("--set", s)]
     stderr = io.StringIO()
     with contextlib.redirect_stderr(stderr):
-        rc = main(["reproduce", "--seeds", "1", "--out", str(out), "--jobs", "2", *sets, *EVAL,
-                   "--animation-s", "3"])  # fmt: skip
+        rc = main(["reproduce", "--seeds", "1", "--out", str(out), "--jobs", "2", "--configs", "paper,robust",
+                   *sets, *EVAL, "--animation-s", "3"])  # fmt: skip
     assert rc == 0, stderr.getvalue()
     return out, stderr.getvalue()
 
@@ -45,9 +46,9 @@ def test_reproduce_writes_one_self_contained_page(reproduced: tuple[Path, str]) 
     assert not re.search(r"<(link|script)\b", page)
     figures = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", report)
     gifs = [s for s in sources if s.startswith("data:image/gif;base64,")]
-    assert len(sources) == len(figures) + len(gifs) and len(gifs) == 2  # one animation per config
-    for name in ("paper", "robust"):
-        assert f'<h2 id="config-{name}">Config <code>{name}</code></h2>' in page
+    assert len(sources) == len(figures) + len(gifs) and len(gifs) == 3  # one animation per config
+    for name in ("paper", "robust", "hand_written"):
+        assert f'<h2 id="config-{name.replace("_", "-")}">Config <code>{name}</code></h2>' in page
         assert f"Animated: {name}, seed 0" in page
         gif = Image.open(out / "figures" / f"{name}-office.gif")
         assert getattr(gif, "n_frames", 1) == 1 + 12 // 2  # 3 s = 12 steps, every other one kept
@@ -106,9 +107,9 @@ def test_report_html_in_headless_chromium(reproduced: tuple[Path, str], tmp_path
             clip={"x": 0, "y": 0, "width": width, "height": min(full_height, 4000), "scale": 1},
         )
         errors = page.errors()  # fmt: skip
-    assert len(images) == (out / "report.md").read_text(encoding="utf-8").count("![") + 2
+    assert len(images) == (out / "report.md").read_text(encoding="utf-8").count("![") + 3  # and the GIFs
     assert all(done and w > 100 and h > 100 for done, w, h, *_ in images), images  # all decoded
-    assert sum("Animated" in alt for *_, alt, _top, _w in images) == 2
+    assert sum("Animated" in alt for *_, alt, _top, _w in images) == 3  # paper, robust, the rule
     assert all(0 < shown <= width for *_, shown in images)  # scaled into the page
     assert scroll_width <= width  # no sideways scrolling at a laptop's width
     assert errors == []

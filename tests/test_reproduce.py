@@ -3,11 +3,19 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 
+from wallfollow.agent.hand_written import rule_table
+from wallfollow.agent.policy import GreedyPolicy
 from wallfollow.app.cli import main
+from wallfollow.config_io import builtin_config_path, load_config
+from wallfollow.run.evaluate import evaluate_policy
+from wallfollow.run.rundir import load_q
+from wallfollow.task.encoding import StateEncoder
 
 TINY = ["stages.0.episodes=10", "stages.1.episodes=2", "snapshot_every=5", "stages.1.max_episode_s=20",
         "stages.0.max_episode_s=20"]  # fmt: skip
@@ -20,9 +28,31 @@ def run_reproduce(out: Path, jobs: int, configs: str = "paper,robust") -> int:
                  *sets, *EVAL])  # fmt: skip
 
 
-def test_reproduce_writes_a_complete_report(tmp_path: Path) -> None:
-    out = tmp_path / "rep"
-    assert run_reproduce(out, jobs=2) == 0
+def tiny_generalist(folder: Path) -> Path:
+    """generalist.toml with its generated stage cut to 2 maps of 2 episodes and one 10 s probe each."""
+    text = builtin_config_path("generalist").read_text(encoding="utf-8")
+    cuts = (('"generated:0-199"', '"generated:0-1"'), ("episodes = 1000", "episodes = 4"),
+            ("replay_probes = 5", "replay_probes = 1"), ("replay_probe_s = 300.0", "replay_probe_s = 10.0"),
+            ("max_episode_s = 120.0", "max_episode_s = 10.0"))  # fmt: skip
+    for old, new in cuts:
+        assert old in text
+        text = text.replace(old, new)
+    path = folder / "tiny-generalist.toml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+@pytest.fixture(scope="module")
+def reproduced(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """paper, robust and a tiny generalist (a config file), 2 seeds each, beside the hand-written rule."""
+    folder = tmp_path_factory.mktemp("reproduce")
+    out = folder / "rep"
+    assert run_reproduce(out, jobs=2, configs=f"paper,robust,{tiny_generalist(folder)}") == 0
+    return out
+
+
+def test_reproduce_writes_a_complete_report(reproduced: Path) -> None:
+    out = reproduced
     report = (out / "report.md").read_text(encoding="utf-8")
     for name in ("paper", "robust"):
         assert f"## Config `{name}`" in report
@@ -48,11 +78,12 @@ def test_reproduce_writes_a_complete_report(tmp_path: Path) -> None:
                    "zero_q_share", "top_room_entry_share", "door_passage_share"):  # fmt: skip
         assert f"| {metric} |" in report
     rows = [line.split(" |")[0] for line in report.splitlines() if line.startswith("| ")]
-    assert rows.count("| cap_share") == 2 and rows[rows.index("| time_in_band") + 1] == "| cap_share"
+    assert rows.count("| cap_share") == 4  # paper, robust, generalist and the rule
+    assert rows[rows.index("| time_in_band") + 1] == "| cap_share"
     assert "runs reach the time cap, a stall and a lost wall both fail" in report
     assert "## The paper's claims against the numbers" in report
     verdicts = ("reproduced**", "inconclusive**", "not measured**")
-    assert sum(report.count(v) for v in verdicts) >= 16  # 8 claims x 2 configs
+    assert sum(report.count(v) for v in verdicts) >= 24  # 8 claims x 3 configs
     assert "## Settings" in report and "ours" in report
 
 
@@ -105,3 +136,70 @@ def test_reproduce_beyond_unknown_idea_fails_before_training(
     assert main(["reproduce", "--out", str(tmp_path / "r"), "--beyond", "nope", "--quiet"]) == 2
     assert "unknown idea 'nope'" in capsys.readouterr().err
     assert not (tmp_path / "r").exists()
+
+
+def test_reproduce_reports_generalist_beside_paper_robust_and_the_rule(reproduced: Path) -> None:
+    """A config file in --configs is reported under its name with Figs. 2-6 like the others; its last
+    evaluations run the mean of its snapshots; the summary puts every config beside the hand-written
+    rule, cap share first; the resolved config shows the 2 generated stages as one."""
+    out = reproduced
+    report = (out / "report.md").read_text(encoding="utf-8")
+    assert "## Config `generalist`" in report and "## Config `hand_written`" in report
+    for fig in (
+        "10-small_room",
+        "value-function",
+        "10-office",
+        "16-office",
+        "16-hospital",
+        "learning-curves",
+    ):
+        png = out / "figures" / f"generalist-{fig}.png"
+        assert png.stat().st_size > 5000 and f"figures/generalist-{fig}.png" in report
+    assert "Fig. 5: office after 16 episodes (the mean of the last 4 Q snapshots)" in report
+    for seed in (0, 1):
+        record = json.loads((out / "generalist" / f"seed-{seed}" / "eval" / "16-office.json").read_text())
+        assert record["q"] == "policy.npz" and record["metrics"]["rollouts"] == 2
+    assert json.loads((out / "robust" / "seed-0" / "eval" / "12-office.json").read_text())["q"] == "00012.npz"
+    summary = report.split("## Summary: the final policies against the hand-written rule", 1)[1]
+    summary = summary.split("\n## ", 1)[0]
+    assert "| world | config | policy | cap share | time in band | stalls per 100 m |" in summary
+    rows = re.findall(r"^\| (\w+) \| `(\w+)` \| ([^|]+) \|", summary, re.M)
+    assert [(w, c) for w, c, _ in rows] == [
+        (w, c)
+        for w in ("small_room", "office", "hospital")
+        for c in ("paper", "robust", "generalist", "hand_written")
+    ]
+    assert {p.strip() for _, c, p in rows if c == "generalist"} == {
+        "after 16 episodes, mean of the last 4 Q snapshots"
+    }
+    results = json.loads((out / "results.json").read_text())
+    in_order = [(c, s) for c in ("paper", "robust", "generalist") for s in (0, 1)] + [("hand_written", 0)]
+    assert [(r["config"], r["seed"]) for r in results] == in_order
+    rule = results[-1]["evals"]
+    assert sorted(rule) == ["0-hospital", "0-office", "0-small_room"] and results[-1]["states"] == 0
+    assert report.count("# ... and 1 more stage like this one, one per map up to generated:1") == 1
+    cfg = load_config(out / "hand_written" / "seed-0" / "config.toml")
+    table = rule_table(StateEncoder(cfg.encoder))
+    assert np.array_equal(load_q(out / "hand_written" / "seed-0" / "q" / "00000.npz")[0], table)
+    rollouts = evaluate_policy(cfg, GreedyPolicy(table), "hospital", 2, 15.0, 0)
+    record = json.loads((out / "hand_written" / "seed-0" / "eval" / "0-hospital.json").read_text())
+    assert record["ends"] == [r.end for r in rollouts] and cfg.agent.algorithm == "hand_written"
+    assert "figures/hand_written-0-office.png" in report
+    assert "[[stages]]                     # ADDED" in report  # the settings show the file's changes
+
+
+def test_reproduce_refuses_two_configs_of_one_name_and_can_leave_out_the_rule(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    twin = tmp_path / "twin.toml"
+    twin.write_text(builtin_config_path("robust").read_text(encoding="utf-8"), encoding="utf-8")
+    assert run_reproduce(tmp_path / "a", jobs=1, configs=f"robust,{twin}") == 2
+    assert f"--configs: {str(twin)!r} is named 'robust'" in capsys.readouterr().err
+    assert not (tmp_path / "a").exists()
+    out = tmp_path / "b"
+    sets = [a for s in TINY for a in ("--set", s)]
+    argv = ["reproduce", "--seeds", "1", "--out", str(out), "--configs", "robust", "--no-rule", *sets, *EVAL]
+    assert main(argv) == 0
+    report = (out / "report.md").read_text(encoding="utf-8")
+    assert "## Summary: the final policies\n" in report and "hand_written" not in report
+    assert not (out / "hand_written").exists()

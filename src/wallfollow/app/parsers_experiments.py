@@ -25,11 +25,13 @@ def add_reproduce(subparsers: Subparsers) -> None:
     p = command(
         subparsers,
         "reproduce",
-        help="the paper's protocol end to end for N seeds and both configs: train, evaluate, report",
-        description="Train the paper and robust configs for N seeds each (in parallel), evaluate the "
-        "snapshots after stage 1 and stage 2 in small_room, office and hospital, and write DIR/report.md "
-        "with the metrics (mean [95% interval] over seeds), the figures and a verdict per paper claim, and "
-        "the same as one self-contained DIR/report.html with an animated trajectory per config.",
+        help="the paper's protocol end to end for N seeds of each config: train, evaluate, report",
+        description="Train the configs (paper, robust and generalist by default) for N seeds each (in "
+        "parallel), evaluate the snapshots after stage 1 and after the last stage in small_room, office and "
+        "hospital beside the hand-written rule, and write DIR/report.md with a summary (cap share, time in "
+        "band, stalls), the metrics (mean [95% interval] over seeds), Figs. 2-6 per config and a verdict "
+        "per paper claim, and the same as one self-contained DIR/report.html with an animated trajectory "
+        "per config.",
     )
     p.add_argument("--seeds", type=positive_int, default=10, help="training seeds per config (default 10)")
     p.add_argument("--out", type=Path, default=Path("runs/reproduce"), help="output folder")
@@ -39,7 +41,19 @@ def add_reproduce(subparsers: Subparsers) -> None:
         help="replace an existing output folder wallfollow made, whole, once the new one is complete",
     )
     p.add_argument("--jobs", type=positive_int, default=None, help="processes (default: CPU count)")
-    p.add_argument("--configs", default="paper,robust", help="comma-separated configs (default both)")
+    p.add_argument(
+        "--configs",
+        default="paper,robust,generalist",
+        metavar="LIST",
+        help="comma-separated built-in configs or TOML files, each reported under its `name` "
+        "(default paper,robust,generalist)",
+    )
+    p.add_argument(
+        "--no-rule",
+        dest="rule",
+        action="store_false",
+        help="leave out the hand-written rule (the reference line, on robust's body)",
+    )
     p.add_argument(
         "--set", action="append", default=[], metavar="KEY=VALUE", help="config override for every config"
     )

@@ -13,6 +13,7 @@ from __future__ import annotations
 import csv
 import io
 import math
+import re
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -207,7 +208,7 @@ def learning_curves_figure(episode_files: Sequence[Path], title: str) -> Any:
     runs = [read_episodes(p) for p in episode_files]
     n = min(r["episode"].size for r in runs)
     episode = runs[0]["episode"][:n]
-    stage = runs[0]["stage"][:n]
+    stage = stage_groups(runs[0]["stage"][:n].tolist())
     starts = [0] + [i for i in range(1, n) if stage[i] != stage[i - 1]] if n else []
     fig = figure(10.5, 6.2)
     axes = fig.subplots(2, 1, sharex=True)
@@ -231,6 +232,24 @@ def learning_curves_figure(episode_files: Sequence[Path], title: str) -> Any:
     fig.suptitle(f"{title} ({MOVING_AVERAGE_EPISODES}-episode moving average)", fontsize=10)
     fig.tight_layout()
     return fig
+
+
+def stage_groups(stages: Sequence[str]) -> list[str]:
+    """Each episode's stage name, a run of stages ``NAME-0``, ``NAME-1``, ... (one ``generated:SEEDS``
+    stage, expanded into a stage per map) as one ``NAME-0..199``, so that 200 maps are one stage."""
+    names = list(dict.fromkeys(stages))
+    label = {name: name for name in names}
+    i = 0
+    while i < len(names):
+        m = re.fullmatch(r"(.+)-(\d+)", names[i])
+        j = i + 1
+        while m and j < len(names) and re.fullmatch(rf"{re.escape(m.group(1))}-\d+", names[j]):
+            j += 1
+        if j - i > 1 and m:
+            group = f"{m.group(1)}-{m.group(2)}..{names[j - 1].rsplit('-', 1)[1]}"
+            label.update({name: group for name in names[i:j]})
+        i = j
+    return [label[s] for s in stages]
 
 
 def plot_run(run_path: Path, out_dir: Path | None = None) -> list[Path]:

@@ -1,11 +1,17 @@
-"""``wallfollow reproduce``: the paper's protocol end to end for many seeds and both configs, one report.
+"""``wallfollow reproduce``: the paper's protocol end to end for many seeds and any number of configs
+(``paper``, ``robust`` and ``generalist`` by default), beside the hand-written rule, in one report.
 
 Each config's seeds train in lockstep, in blocks of seeds that run side by side (one trial each,
 ``trial.py``, on ``runner.py``'s pool), into ``OUT/CONFIG/seed-N/`` (Q snapshots every
 ``snapshot_every`` episodes); then every seed's greedy policy runs from K seeded start poses:
 
 * after stage 1 (600 episodes for the paper): small_room (Fig. 2) and office (Fig. 4);
-* after stage 2 (648): office (Fig. 5), hospital (Fig. 6), and small_room for the clean-follower test.
+* after the last stage (648 for the paper): office (Fig. 5), hospital (Fig. 6), and small_room for the
+  clean-follower test; with ``policy_snapshots`` the policy there is the mean of the last snapshots.
+
+The hand-written rule (``agent/hand_written.py``: no learning, so one seed says all) runs on
+``robust``'s body in the same three worlds from the same starts, into ``OUT/hand_written/seed-0/``, as
+the line the learners are measured against.
 
 Each evaluation writes ``eval/EPISODE-WORLD.json`` (metrics) and ``.npz`` (trajectories) in the run.
 Each trial is a pure function of its inputs and lockstep training is byte-identical to training alone, so
@@ -15,23 +21,27 @@ figures (``OUT/figures/``) are built from those files.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from wallfollow.config import Config
+from wallfollow.config import Config, validate
 from wallfollow.config_io import apply_overrides, load_config
 from wallfollow.errors import WallfollowError
 from wallfollow.experiments.beyond import IDEA_NAMES, beyond_section, run_beyond
-from wallfollow.experiments.reproduce_report import write_report
+from wallfollow.experiments.reproduce_report import RULE, Configs, write_report
 from wallfollow.experiments.runner import Report, progress_bar, run_all
 from wallfollow.experiments.trial import UNITS, EvalPoint, TrialSpec, run_trial
 from wallfollow.run.folders import create_staged
 
-CONFIGS = ("paper", "robust")
+CONFIGS = ("paper", "robust", "generalist")
+RULE_BODY = "robust"  # the config whose laser, robot, actions and episode rules the hand-written rule uses
 DEFAULT_CAPS_S = {"small_room": 120.0, "office": 300.0, "hospital": 300.0}
+STAGE_1_WORLDS = ("small_room", "office")  # Figs. 2 and 4
+FINAL_WORLDS = ("small_room", "office", "hospital")  # the clean-follower test, Figs. 5 and 6
 
 
 @dataclass(frozen=True)
@@ -55,16 +65,49 @@ def resolve_config(name: str, overrides: Sequence[str], seed: int) -> Config:
     return apply_overrides(load_config(name), [*overrides, f"seed={seed}"])
 
 
+def resolve_configs(sources: Sequence[str], overrides: Sequence[str]) -> dict[str, tuple[Config, str]]:
+    """Each of ``sources`` (a built-in config or a TOML file) with ``overrides``, by its config's name
+    (which names its folder and its section of the report): ``{name: (config, source)}``."""
+    if not sources:
+        raise WallfollowError("--configs: name at least one config (built-in or a TOML file)")
+    out: dict[str, tuple[Config, str]] = {}
+    for source in sources:
+        cfg = resolve_config(source, overrides, 0)
+        if cfg.name in out or cfg.name == RULE:
+            taken = "the hand-written rule's" if cfg.name == RULE else f"that of {out[cfg.name][1]!r}"
+            raise WallfollowError(
+                f"--configs: {source!r} is named {cfg.name!r}, {taken}; give each config its own `name`"
+            )
+        check_plan(cfg)
+        out[cfg.name] = (cfg, source)
+    return out
+
+
+def rule_config(overrides: Sequence[str]) -> Config:
+    """The hand-written rule on ``robust``'s body with ``overrides``: nothing to train."""
+    body = resolve_config(RULE_BODY, overrides, 0)
+    cfg = dataclasses.replace(
+        body,
+        name=RULE,
+        agent=dataclasses.replace(body.agent, algorithm="hand_written"),
+        stages=tuple(dataclasses.replace(st, episodes=0) for st in body.stages),
+    )
+    try:
+        return validate(cfg)
+    except WallfollowError as exc:
+        raise WallfollowError(
+            f"the hand-written rule cannot run with these overrides ({exc}); add --no-rule"
+        ) from None
+
+
 def eval_plan(cfg: Config) -> list[tuple[int, str]]:
-    """(snapshot episode, world) of every evaluation of a trial."""
+    """(snapshot episode, world) of every evaluation of a trial: after stage 1 and after the last."""
     first = cfg.stages[0].episodes
     total = sum(s.episodes for s in cfg.stages)
-    plan = [(first, "small_room"), (first, "office")]
-    if total != first:
-        plan += [(total, "small_room"), (total, "office"), (total, "hospital")]
-    else:
-        plan += [(total, "hospital")]
-    return plan
+    if cfg.agent.algorithm == "hand_written" and total == 0:  # the rule: its one table
+        return [(0, world) for world in FINAL_WORLDS]
+    plan = [(first, world) for world in STAGE_1_WORLDS]
+    return plan + [(total, world) for world in FINAL_WORLDS if total != first or world not in STAGE_1_WORLDS]
 
 
 def check_plan(cfg: Config) -> None:
@@ -92,12 +135,13 @@ def seed_blocks(seeds: int, blocks: int) -> list[tuple[int, ...]]:
 def plan_trials(
     out: Path, cfgs: dict[str, Config], seeds: int, evals: EvalSpec, jobs: int
 ) -> list[ConfigTrial]:
-    """Each config's seeds split into ``jobs`` lockstep trials, so that every job has work."""
+    """Each config's seeds split into ``jobs`` lockstep trials, so that every job has work; the rule
+    (named ``RULE``), which does not learn, is one trial of seed 0."""
     trials = []
     for name, cfg in cfgs.items():
         points = tuple(EvalPoint(ep, world, world, evals.starts, evals.caps_s[world], evals.seed)
                        for ep, world in eval_plan(cfg))  # fmt: skip
-        for block in seed_blocks(seeds, jobs):
+        for block in [(0,)] if name == RULE else seed_blocks(seeds, jobs):
             trials.append(ConfigTrial(name, TrialSpec(cfg, block, str(out / name), points, "reproduce")))
     return trials
 
@@ -123,9 +167,11 @@ def reproduce(
     beyond: Sequence[str] = (),
     beyond_seeds: int | None = None,
     force: bool = False,
+    rule: bool = True,
 ) -> Path:
-    """Every trial, then (``beyond``: names of ideas in ``beyond.IDEAS``) their sweeps, then the report;
-    returns the report's path.
+    """Every trial (``configs``: built-in names or TOML files; with ``rule`` the hand-written rule too),
+    then (``beyond``: names of ideas in ``beyond.IDEAS``) their sweeps, then the report; returns the
+    report's path.
 
     ``out`` is built whole under a temporary name and renamed into place once the report is written; an
     existing ``out`` is refused unless ``force`` and wallfollow made it, and then replaced whole, never
@@ -135,12 +181,14 @@ def reproduce(
     unknown = [name for name in beyond if name not in IDEA_NAMES]
     if unknown:  # before any training
         raise WallfollowError(f"--beyond: unknown idea {unknown[0]!r}; known: {', '.join(IDEA_NAMES)}")
-    cfgs = {name: resolve_config(name, overrides, 0) for name in configs}
-    for cfg in cfgs.values():
-        check_plan(cfg)
+    resolved = resolve_configs(configs, overrides)
+    learned = {name: cfg for name, (cfg, _) in resolved.items()}
+    sources = {name: source for name, (_, source) in resolved.items()}
+    reference = rule_config(overrides) if rule else None
 
     def build(staging: Path) -> None:
-        _reproduce_into(staging, cfgs, seeds, jobs, overrides, evals, show_progress, beyond, beyond_seeds)
+        _reproduce_into(staging, Configs(learned, sources, reference), seeds, jobs, overrides, evals,
+                        show_progress, beyond, beyond_seeds)  # fmt: skip
 
     create_staged(Path(out), "reproduce", "reproduce", force, build).release()
     return Path(out) / "report.md"
@@ -148,7 +196,7 @@ def reproduce(
 
 def _reproduce_into(
     out: Path,
-    cfgs: dict[str, Config],
+    configs: Configs,
     seeds: int,
     jobs: int,
     overrides: Sequence[str],
@@ -158,13 +206,16 @@ def _reproduce_into(
     beyond_seeds: int | None,
 ) -> Path:
     """The trials, sweeps and report of :func:`reproduce`, written into ``out`` (its staging folder)."""
-    configs = list(cfgs)
-    trials = plan_trials(out, cfgs, seeds, evals, jobs)
+    everything = dict(configs.learned)
+    if configs.rule is not None:
+        everything[RULE] = configs.rule
+    trials = plan_trials(out, everything, seeds, evals, jobs)
     results: list[dict[str, Any]] = []
     with progress_bar("reproduce", sum(t.trial.units for t in trials), UNITS, show_progress) as bar:
         for records in run_all(config_trial, trials, jobs, report=bar, units=_units):
             results += records
-    results.sort(key=lambda r: (list(configs).index(r["config"]), r["seed"]))
+    order = list(everything)
+    results.sort(key=lambda r: (order.index(r["config"]), r["seed"]))
     extra: list[str] = []
     if beyond:
         seeds_b = None if beyond_seeds is None else list(range(beyond_seeds))
@@ -173,7 +224,7 @@ def _reproduce_into(
             out / "beyond", beyond, jobs, overrides, seeds_b, evals.starts, cap_s, show_progress
         )
         extra = beyond_section(swept, out / "beyond", out)
-    plans = {name: eval_plan(cfg) for name, cfg in cfgs.items()}
+    plans = {name: eval_plan(cfg) for name, cfg in everything.items()}
     return write_report(
-        out, results, cfgs, plans, evals.starts, evals.caps_s, evals.seed, list(overrides), extra
+        out, results, configs, plans, evals.starts, evals.caps_s, evals.seed, list(overrides), extra
     )

@@ -33,6 +33,7 @@ def run(args: argparse.Namespace) -> int:
         beyond=beyond,
         beyond_seeds=args.beyond_seeds,
         force=args.force,
+        rule=args.rule,
     )
     animations = animate_configs(args.out, args.animation_s, seed=args.eval_seed) if args.animation_s else {}
     page = write_report_html(args.out, animations)
