@@ -18,13 +18,16 @@ from wallfollow.run.evaluate import Rollout
 from wallfollow.task.reward import LEFT, RIGHT
 
 
-def clean_follower(rollouts: list[Rollout], min_no_stall: int = 8, min_good: float = 0.7) -> bool:
-    """The learning criterion: no stall in at least ``min_no_stall`` rollouts and the reward region
-    GOOD for at least ``min_good`` of all their states."""
-    no_stall = sum(r.end != "stall" for r in rollouts)
+def clean_follower(rollouts: list[Rollout], min_cap_share: float = 0.8, min_good: float = 0.7) -> bool:
+    """The learning criterion: at least ``min_cap_share`` of the rollouts run to the time cap (a stall and
+    a lost wall both fail: 8 of 10) and the reward region is GOOD for at least ``min_good`` of all their
+    states."""
+    if not rollouts:
+        return False
+    capped = sum(r.end == "time" for r in rollouts)
     states = sum(r.reward_region_good.size for r in rollouts)
     good = sum(int(r.reward_region_good.sum()) for r in rollouts)
-    return no_stall >= min_no_stall and states > 0 and good / states >= min_good
+    return capped / len(rollouts) >= min_cap_share and states > 0 and good / states >= min_good
 
 
 COVERAGE_RADIUS_M = 0.3  # a wall-line point counts as covered when a trajectory passes this close
@@ -73,6 +76,8 @@ def rollout_metrics(
     """The evaluation's numbers over a set of greedy rollouts (all pooled over rollouts):
 
     time_in_band       share of states with the reward region GOOD
+    cap_share          share of rollouts that ran to the time cap: neither a stall nor a lost wall
+    lost_walls         rollouts that lost the wall
     stalls_per_100m    stall endings per 100 m travelled
     mean_survival_s    mean time [s] to a stall or to losing the wall (the time cap if neither)
     coverage           share of the wall-following line passed within 0.3 m (NaN without ``line``)
@@ -92,6 +97,8 @@ def rollout_metrics(
     return {
         "rollouts": len(rollouts),
         "time_in_band": float(good.mean()) if good.size else 0.0,
+        "cap_share": float(np.mean([r.end == "time" for r in rollouts])) if rollouts else 0.0,
+        "lost_walls": int(sum(r.end == "lost_wall" for r in rollouts)),
         "stalls": int(stalls),
         "stalls_per_100m": 100.0 * stalls / dist if dist > 0 else float(stalls > 0) * math.inf,
         "mean_survival_s": float(np.mean([r.survival_s for r in rollouts])) if rollouts else 0.0,
