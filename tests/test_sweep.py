@@ -3,6 +3,7 @@ done seeds skipped, a changed sweep file refused, bad sweep files as one-line er
 
 from __future__ import annotations
 
+import dataclasses
 import shutil
 import sys
 from pathlib import Path
@@ -14,6 +15,7 @@ import wallfollow.run.train
 from tests.conftest import assert_one_line_error
 from wallfollow.app.cli import main
 from wallfollow.config import StageConfig
+from wallfollow.config_io import load_config
 from wallfollow.errors import WallfollowError
 from wallfollow.experiments.sweep import run_sweep
 from wallfollow.experiments.sweepfile import load_sweep, seed_ranges, slugify
@@ -275,3 +277,11 @@ def test_callers_can_override_bases_seeds_and_the_evaluation(tmp_path: Path) -> 
     assert (cfg.agent.gamma, cfg.agent.alpha) == (0.5, 0.5)  # the variant's set applies after the base's
     with pytest.raises(WallfollowError, match=r"agent\.gama"):
         load_sweep(path, base_overrides=["agent.gama=0.5"])
+
+
+def test_the_generalist_sweep_variant_is_the_generalist_config() -> None:
+    """unseen_generalist's "generalist" variant (robust plus its changes) is configs/generalist.toml, so
+    the sweep measures the shipped config and not a look-alike."""
+    path = Path(wallfollow.run.train.__file__).parents[1] / "configs" / "sweeps" / "unseen_generalist.toml"
+    cfg = load_sweep(path).configs[("robust", "generalist")]
+    assert dataclasses.replace(cfg, name="generalist") == load_config("generalist")

@@ -29,7 +29,10 @@ def command(
 # The built-in names the shell completes (tests/test_cli_more.py checks them against the package's own).
 WORLD_NAMES = ("small_room", "office", "hospital")
 CONFIG_NAMES = ("paper", "robust", "generalist")
-SWEEP_NAMES = ("algorithms", "failure_replay", "gamma_lambda", "no_turn_reward", "regions")
+SWEEP_NAMES = (
+    "algorithms", "failure_replay", "gamma_lambda", "no_turn_reward", "regions",
+    "unseen_epsilon", "unseen_gamma", "unseen_generalist", "unseen_generated", "unseen_turns",
+)  # fmt: skip
 
 
 def names_or_files(*names: str) -> Callable[..., list[str]]:
