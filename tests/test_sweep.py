@@ -4,6 +4,7 @@ done seeds skipped, a changed sweep file refused, bad sweep files as one-line er
 from __future__ import annotations
 
 import dataclasses
+import math
 import shutil
 import sys
 from pathlib import Path
@@ -17,7 +18,7 @@ from wallfollow.app.cli import main
 from wallfollow.config import StageConfig
 from wallfollow.config_io import load_config
 from wallfollow.errors import WallfollowError
-from wallfollow.experiments.sweep import run_sweep
+from wallfollow.experiments.sweep import aggregate, run_sweep
 from wallfollow.experiments.sweepfile import load_sweep, seed_ranges, slugify
 from wallfollow.experiments.testset import world_paths
 
@@ -285,3 +286,26 @@ def test_the_generalist_sweep_variant_is_the_generalist_config() -> None:
     path = Path(wallfollow.run.train.__file__).parents[1] / "configs" / "sweeps" / "unseen_generalist.toml"
     cfg = load_sweep(path).configs[("robust", "generalist")]
     assert dataclasses.replace(cfg, name="generalist") == load_config("generalist")
+
+
+def test_a_sweep_over_several_worlds_has_a_table_over_all_of_them(tmp_path: Path) -> None:
+    """``all_worlds``: each seed's mean over the worlds, where the metric is defined; a seed is a clean
+    follower there only when it is one in every world; intervals over seeds as in one world."""
+    text = HEADER.replace('"small_room"]', '"small_room", "office"]') + variant("a")
+    sweep = load_sweep(write(tmp_path, text))
+    metrics = {
+        0: {"small_room": {"cap_share": 1.0, "clean_follower": True, "stalls_per_100m": math.nan},
+            "office": {"cap_share": 0.5, "clean_follower": False, "stalls_per_100m": 2.0}},
+        1: {"small_room": {"cap_share": 0.9, "clean_follower": True, "stalls_per_100m": 1.0},
+            "office": {"cap_share": 0.7, "clean_follower": True, "stalls_per_100m": 3.0}},
+    }  # fmt: skip
+    records = [
+        {"base": b, "variant": "a", "seed": s, "metrics": m} for b in sweep.bases for s, m in metrics.items()
+    ]
+    table = aggregate(sweep, records)
+    cells = table["all_worlds"]["paper"]["a"]
+    assert cells["cap_share"]["values"] == {"0": 0.75, "1": 0.8}
+    assert cells["cap_share"]["mean"] == pytest.approx(0.775) and cells["cap_share"]["n"] == 2
+    assert cells["stalls_per_100m"]["values"] == {"0": 2.0, "1": 2.0}  # NaN in a world: the others
+    assert cells["clean_follower"]["values"] == {"0": 0.0, "1": 1.0}
+    assert "all_worlds" not in aggregate(load_sweep(write(tmp_path, HEADER + variant("a"), "one.toml")), [])

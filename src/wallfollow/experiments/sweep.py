@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -27,7 +27,7 @@ from typing import Any
 from wallfollow.config import Config
 from wallfollow.errors import WallfollowError
 from wallfollow.experiments.runner import Report, progress_bar, run_all
-from wallfollow.experiments.stats import Interval, over_seeds
+from wallfollow.experiments.stats import SEED_SHARES, Interval, over_seeds
 from wallfollow.experiments.sweep_report import write_sweep_report
 from wallfollow.experiments.sweepfile import Sweep, load_sweep, slugify
 from wallfollow.experiments.trial import UNITS, EvalPoint, TrialSpec, run_trial
@@ -225,11 +225,14 @@ def aggregate(sweep: Sweep, records: Sequence[dict[str, Any]]) -> dict[str, Any]
     of its 95% interval over seeds (``stats.over_seeds``), n and the per-seed values (None for what is not
     finite; low and high None for one seed)."""
     results: dict[str, Any] = {}
+    worlds = [w for w, _ in sweep.worlds]
+    pooled: dict[str, Any] = {}
     for base in sweep.bases:
-        results[base] = {}
+        results[base], pooled[base] = {}, {}
         for v in sweep.variants:
             recs = [r for r in records if r["base"] == base and r["variant"] == v.name]
-            results[base][v.name] = {world: _cells(recs, world) for world, _ in sweep.worlds}
+            results[base][v.name] = {world: _cells(recs, world) for world in worlds}
+            pooled[base][v.name] = _pooled_cells(recs, worlds)
     return {
         "name": sweep.name,
         "description": sweep.description,
@@ -242,15 +245,43 @@ def aggregate(sweep: Sweep, records: Sequence[dict[str, Any]]) -> dict[str, Any]
         "worlds": [w for w, _ in sweep.worlds],
         "evaluation": {"starts": sweep.starts, "cap_s": sweep.cap_s, "eval_seed": sweep.eval_seed},
         "results": results,
+        **({"all_worlds": pooled} if len(worlds) > 1 else {}),
     }
 
 
 def _cells(recs: Sequence[dict[str, Any]], world: str) -> dict[str, Any]:
     """{metric: {"mean", "low", "high", "n", "values"}} of one (base, variant) in ``world``."""
     names = sorted({m for r in recs for m, x in r["metrics"][world].items() if not isinstance(x, str)})
-    cells = {}
+    return _intervals({m: {str(r["seed"]): _finite(r["metrics"][world].get(m)) for r in recs} for m in names})
+
+
+def _pooled_cells(recs: Sequence[dict[str, Any]], worlds: Sequence[str]) -> dict[str, Any]:
+    """The cells of one (base, variant) over all ``worlds``: each seed's value is its mean over the worlds
+    where the metric is defined (for a share of runs with the same starts everywhere, the share of all its
+    runs); for a share of seeds (clean followers) a seed counts when it is one in every world. The interval
+    is over seeds as in one world."""
+    names = sorted(
+        {m for r in recs for w in worlds for m, x in r["metrics"][w].items() if not isinstance(x, str)}
+    )
+    per_metric = {}
     for metric in names:
-        values = {str(r["seed"]): _finite(r["metrics"][world].get(metric)) for r in recs}
+        values: dict[str, float | None] = {}
+        for r in recs:
+            xs = [x for w in worlds if (x := _finite(r["metrics"][w].get(metric))) is not None]
+            if not xs:
+                values[str(r["seed"])] = None
+            elif metric in SEED_SHARES:
+                values[str(r["seed"])] = float(all(x > 0 for x in xs))
+            else:
+                values[str(r["seed"])] = sum(xs) / len(xs)
+        per_metric[metric] = values
+    return _intervals(per_metric)
+
+
+def _intervals(per_metric: Mapping[str, Mapping[str, float | None]]) -> dict[str, Any]:
+    """{metric: {"mean", "low", "high", "n", "values"}} from each metric's per-seed values."""
+    cells = {}
+    for metric, values in per_metric.items():
         iv = over_seeds(metric, values.values())
         cells[metric] = {
             "mean": _finite(iv.mean),

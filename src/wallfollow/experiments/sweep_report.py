@@ -1,10 +1,11 @@
-"""A sweep's report: ``sweep.md`` (a table per world), ``sweep.json`` (the aggregate) and its figures."""
+"""A sweep's report: ``sweep.md`` (a table over all worlds, then one per world), ``sweep.json`` (the
+aggregate) and its figures."""
 
 from __future__ import annotations
 
 import json
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -73,22 +74,35 @@ def _intro(sweep: Sweep, table: Mapping[str, Any]) -> list[str]:
     return [*lines, ""]
 
 
-def _world_table(sweep: Sweep, table: Mapping[str, Any], world: str) -> list[str]:
+def _table_rows(sweep: Sweep, cells_of: Callable[[str, str], Mapping[str, Any]]) -> list[str]:
     n = len(sweep.seeds)
     header = " | ".join(h for _, h, _, _ in TABLE_METRICS)
-    lines = [
-        f"## World `{world}`",
-        "",
-        f"| base | variant | n | {header} |",
-        "|---|---|---|" + "---|" * len(TABLE_METRICS),
-    ]
+    lines = [f"| base | variant | n | {header} |", "|---|---|---|" + "---|" * len(TABLE_METRICS)]
     for base in sweep.bases:
         for v in sweep.variants:
-            cells = table["results"][base][v.name][world]
+            cells = cells_of(base, v.name)
             texts = [cell(_interval(cells.get(m)), d, n) for m, _, _, d in TABLE_METRICS]
             lines.append(f"| {_md(base)} | {_md(v.name)} | {n} | " + " | ".join(texts) + " |")
+    return lines
+
+
+def _world_table(sweep: Sweep, table: Mapping[str, Any], world: str) -> list[str]:
+    lines = [f"## World `{world}`", "", *_table_rows(sweep, lambda b, v: table["results"][b][v][world])]
     links = [f"[{h}](figures/{m}-{slugify(world)}.png)" for m, h, _, _ in TABLE_METRICS]
     return [*lines, "", "Figures: " + " · ".join(links), ""]
+
+
+def _pooled_table(sweep: Sweep, table: Mapping[str, Any]) -> list[str]:
+    """The table over all worlds, from ``sweep.json``'s ``all_worlds``."""
+    return [
+        f"## All {len(sweep.worlds)} worlds",
+        "",
+        "Each seed's value is its mean over the worlds (a share of runs: the share of all its runs); a seed "
+        "is a clean follower here when it is one in every world.",
+        "",
+        *_table_rows(sweep, lambda b, v: table["all_worlds"][b][v]),
+        "",
+    ]
 
 
 def write_sweep_report(sweep: Sweep, table: Mapping[str, Any], out: Path, figures: bool = True) -> Path:
@@ -97,6 +111,8 @@ def write_sweep_report(sweep: Sweep, table: Mapping[str, Any], out: Path, figure
     sweep.json depends on timing, paths, the backend or the number of jobs."""
     out = Path(out)
     lines = _intro(sweep, table)
+    if "all_worlds" in table:
+        lines += _pooled_table(sweep, table)
     for world, _ in sweep.worlds:
         lines += _world_table(sweep, table, world)
     lines += ["Every metric, with each seed's value, is in `sweep.json`.", ""]
