@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -102,6 +102,8 @@ class Floorplan:
         counts: how many of each feature were placed (rooms, doors, alcoves, wall_ends, furniture, ...).
         robot_pose: a start pose (x [m], y [m], yaw [deg]) in world coordinates, 0.75 m from a wall on the
             robot's left: the world file's robot.
+        starts: the sampler ``robot_pose`` was drawn from, on ``grid()``: a map of the plan takes its
+            distance field and start poses instead of finding them again (None: ``grid()`` is made anew).
     """
 
     solid: NDArray[np.bool_]
@@ -109,6 +111,7 @@ class Floorplan:
     pillars: tuple[Pillar, ...]
     counts: Mapping[str, int]
     robot_pose: tuple[float, float, float]
+    starts: StartSampler | None = field(default=None, repr=False)
 
     @property
     def size_m(self) -> tuple[float, float]:
@@ -131,7 +134,10 @@ class Floorplan:
         return (x0 + w_m / 2.0, y0 + h_m / 2.0)
 
     def grid(self) -> OccupancyGrid:
-        """The plan as the simulator's grid, where the world file places it."""
+        """The plan as the simulator's grid, where the world file places it (on its own copy of the pixels;
+        the same grid at every call once the plan has ``starts``, so its distance field is found once)."""
+        if self.starts is not None:
+            return self.starts.grid
         return OccupancyGrid(self.solid.copy(), PIXEL_M, self.origin_m)
 
 
@@ -387,12 +393,13 @@ class _Building:
         for box, round_ in self.contents.pillars:
             cx, cy, _ = transform((box.x0 + box.x1) / 2.0, (box.y0 + box.y1) / 2.0)
             pillars.append(Pillar(cx * PIXEL_M - half_x, cy * PIXEL_M - half_y, box.w * PIXEL_M, round_))
-        grid = OccupancyGrid(solid, PIXEL_M, (-half_x, -half_y))
-        cand = StartSampler(grid, START_DISTANCE_M, where="generated floor plan").candidates
+        grid = OccupancyGrid(solid.copy(), PIXEL_M, (-half_x, -half_y))
+        starts = StartSampler(grid, START_DISTANCE_M, where="generated floor plan")
+        cand = starts.candidates
         x, y, theta = cand[int(self.rng.integers(cand.shape[0]))].tolist()
         pose = (round(x, 3), round(y, 3), round(float(np.degrees(theta)), 1))
         counts = dict(sorted(self.contents.counts.items()))
-        return Floorplan(solid, tuple(door_recs), tuple(pillars), counts, pose)
+        return Floorplan(solid, tuple(door_recs), tuple(pillars), counts, pose, starts)
 
 
 def _symmetry(solid: NDArray[np.bool_], k: int) -> tuple[NDArray[np.bool_], _Transform]:

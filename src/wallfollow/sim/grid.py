@@ -40,6 +40,22 @@ __all__ = [
 ]
 
 
+def distance_cells(cells: BoolArray) -> FloatArray:
+    """``ndimage.distance_transform_edt(cells)`` to the bit: distance [cells] from each cell to the nearest
+    False one. Each is the square root of a whole number, so it is summed in integers from the feature
+    transform, without the float64 copies of the offsets the transform makes."""
+    near = ndimage.distance_transform_edt(cells, return_distances=False, return_indices=True)
+    ny, nx = cells.shape
+    if max(ny, nx) >= 2**15:  # a squared distance could pass int32's range
+        near = near.astype(np.int64)
+    near[0] -= np.arange(ny, dtype=near.dtype)[:, None]
+    near[1] -= np.arange(nx, dtype=near.dtype)[None, :]
+    np.multiply(near, near, out=near)
+    squared = near[0]
+    squared += near[1]
+    return np.asarray(np.sqrt(squared), dtype=np.float64)
+
+
 @dataclass(frozen=True, eq=False)
 class OccupancyGrid:
     """Boolean obstacle cells on a regular grid.
@@ -120,8 +136,7 @@ class OccupancyGrid:
         """
         if not self.occupied.any():
             return np.full(self.shape, np.inf)
-        dist = ndimage.distance_transform_edt(~self.occupied)
-        return np.asarray(dist, dtype=np.float64) * self.resolution_m
+        return distance_cells(~self.occupied) * self.resolution_m
 
     @cached_property
     def clearance_lb_m(self) -> FloatArray:
@@ -135,10 +150,15 @@ class OccupancyGrid:
     @cached_property
     def free_radius(self) -> NDArray[np.uint8]:
         """The kernels' one-byte map: 0 on obstacles, else 1 + floor(clearance_lb_m / resolution) (<= 255)."""
-        cells = np.floor(np.maximum(self.clearance_lb_m, 0.0) / self.resolution_m)
-        out = (1 + np.minimum(cells, 254)).astype(np.uint8)
+        cells = self.clearance_m - math.sqrt(2.0) * self.resolution_m  # clearance_lb_m, not kept
+        np.maximum(cells, 0.0, out=cells)
+        np.divide(cells, self.resolution_m, out=cells)
+        np.floor(cells, out=cells)
+        np.minimum(cells, 254, out=cells)
+        cells += 1
+        out = cells.astype(np.uint8)
         out[self.occupied] = 0
-        return np.ascontiguousarray(out)
+        return out
 
     @classmethod
     def from_bitmap(

@@ -86,6 +86,8 @@ class LoadedMap:
         notes: what wallfollow simulates its own way.
         models: per model kind, how many went into the laser and body layers and why others did not.
         outside: cells of Stage ``boundary`` walls: the box of a map, not the walls of a building.
+        known_starts: a sampler on ``grid`` made before the map (the generator's): a start sampler with
+            its parameters takes its results (``StartSampler.like``).
     """
 
     name: str
@@ -97,6 +99,7 @@ class LoadedMap:
     notes: tuple[str, ...] = ()
     models: dict[str, dict[str, Any]] = field(default_factory=dict)
     outside: BoolArray | None = None
+    known_starts: StartSampler | None = field(default=None, repr=False)
     _samplers: dict[tuple[float, float, str], StartSampler] = field(default_factory=dict, repr=False)
 
     @property
@@ -119,6 +122,7 @@ class LoadedMap:
                 body_grid=self.body_grid,
                 outside=self.outside,
                 homes_m=tuple((r.pose[0], r.pose[1]) for r in self.spec.robots),
+                like=self.known_starts,
             )
         return self._samplers[key]
 
@@ -225,7 +229,7 @@ def _load_generated(seed: int) -> LoadedMap:
     x, y, yaw = plan.robot_pose
     robot = RobotSpec("robot", "pioneer3dx", "pioneer3dx", (x, y, yaw), ())
     spec = WorldSpec(Path(name), PIXEL_M, (), (robot,), ())
-    return LoadedMap(name, spec, plan.grid(), True, ())
+    return LoadedMap(name, spec, plan.grid(), True, (), known_starts=plan.starts)
 
 
 def robot_model_for(robot: RobotSpec) -> RobotModel:
