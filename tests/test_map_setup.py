@@ -177,3 +177,16 @@ def test_the_gradient_at_some_cells_is_numpys() -> None:
         iy, ix = np.nonzero(rng.random(shape) < 0.6)
         assert _same_bytes(_gradient_at(f, iy, ix, 0.02, 0), gy[iy, ix])
         assert _same_bytes(_gradient_at(f, iy, ix, 0.02, 1), gx[iy, ix])
+
+
+def test_a_grid_keeps_its_distance_field_only_while_it_is_among_the_last_asked() -> None:
+    """Hundreds of maps set up for one run do not keep 8 bytes a cell each; asked again, the field is the
+    same to the bit."""
+    grids = [_random_map(np.random.default_rng(seed))[0] for seed in range(6)]
+    first = grids[0].clearance_m
+    assert grids[0].clearance_m is first  # kept while recent: a map's setup asks several times
+    for g in grids[1:]:
+        _ = g.clearance_m
+    again = grids[0].clearance_m
+    assert again is not first
+    assert _same_bytes(again, first)

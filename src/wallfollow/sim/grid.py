@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -54,6 +54,14 @@ def distance_cells(cells: BoolArray) -> FloatArray:
     squared = near[0]
     squared += near[1]
     return np.asarray(np.sqrt(squared), dtype=np.float64)
+
+
+@lru_cache(maxsize=4)
+def _clearance_m(grid: OccupancyGrid) -> FloatArray:
+    """``OccupancyGrid.clearance_m`` of a grid (grids hash by identity)."""
+    if not grid.occupied.any():
+        return np.full(grid.shape, np.inf)
+    return distance_cells(~grid.occupied) * grid.resolution_m
 
 
 @dataclass(frozen=True, eq=False)
@@ -128,15 +136,15 @@ class OccupancyGrid:
         free[inside] = ~self.occupied[iy[inside], ix[inside]]
         return free
 
-    @cached_property
+    @property
     def clearance_m(self) -> FloatArray:
         """Euclidean distance [m] from each cell centre to the nearest obstacle cell centre (0 on obstacles).
 
-        A grid with no obstacle at all gets +inf everywhere.
+        A grid with no obstacle at all gets +inf everywhere. Found once and kept while the grid is one of
+        the last few asked: a map's setup asks for it several times in a row, and a run that trains on
+        hundreds of maps should not keep 8 bytes a cell of each once its map is set up.
         """
-        if not self.occupied.any():
-            return np.full(self.shape, np.inf)
-        return distance_cells(~self.occupied) * self.resolution_m
+        return _clearance_m(self)
 
     @cached_property
     def clearance_lb_m(self) -> FloatArray:

@@ -145,11 +145,15 @@ class StartSampler:
         off = self.grid.clearance_m - self.distance_m
         return np.abs(off, out=off) <= self.tolerance_m
 
-    @cached_property
+    @property
     def clearance_m(self) -> FloatArray:
         """Distance [m] to the nearest obstacle of either layer."""
         if self.obstacles is self.grid.occupied:
-            return self.grid.clearance_m
+            return self.grid.clearance_m  # the grid's: not kept here as well
+        return self._body_clearance_m
+
+    @cached_property
+    def _body_clearance_m(self) -> FloatArray:
         return OccupancyGrid(self.obstacles, self.grid.resolution_m, self.grid.origin_m).clearance_m
 
     @cached_property
