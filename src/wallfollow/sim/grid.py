@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -38,6 +38,30 @@ __all__ = [
     "STAGE_RESOLUTION_M",
     "OccupancyGrid",
 ]
+
+
+def distance_cells(cells: BoolArray) -> FloatArray:
+    """``ndimage.distance_transform_edt(cells)`` to the bit: distance [cells] from each cell to the nearest
+    False one. Each is the square root of a whole number, so it is summed in integers from the feature
+    transform, without the float64 copies of the offsets the transform makes."""
+    near = ndimage.distance_transform_edt(cells, return_distances=False, return_indices=True)
+    ny, nx = cells.shape
+    if max(ny, nx) >= 2**15:  # a squared distance could pass int32's range
+        near = near.astype(np.int64)
+    near[0] -= np.arange(ny, dtype=near.dtype)[:, None]
+    near[1] -= np.arange(nx, dtype=near.dtype)[None, :]
+    np.multiply(near, near, out=near)
+    squared = near[0]
+    squared += near[1]
+    return np.asarray(np.sqrt(squared), dtype=np.float64)
+
+
+@lru_cache(maxsize=4)
+def _clearance_m(grid: OccupancyGrid) -> FloatArray:
+    """``OccupancyGrid.clearance_m`` of a grid (grids hash by identity)."""
+    if not grid.occupied.any():
+        return np.full(grid.shape, np.inf)
+    return distance_cells(~grid.occupied) * grid.resolution_m
 
 
 @dataclass(frozen=True, eq=False)
@@ -112,16 +136,15 @@ class OccupancyGrid:
         free[inside] = ~self.occupied[iy[inside], ix[inside]]
         return free
 
-    @cached_property
+    @property
     def clearance_m(self) -> FloatArray:
         """Euclidean distance [m] from each cell centre to the nearest obstacle cell centre (0 on obstacles).
 
-        A grid with no obstacle at all gets +inf everywhere.
+        A grid with no obstacle at all gets +inf everywhere. Found once and kept while the grid is one of
+        the last few asked: a map's setup asks for it several times in a row, and a run that trains on
+        hundreds of maps should not keep 8 bytes a cell of each once its map is set up.
         """
-        if not self.occupied.any():
-            return np.full(self.shape, np.inf)
-        dist = ndimage.distance_transform_edt(~self.occupied)
-        return np.asarray(dist, dtype=np.float64) * self.resolution_m
+        return _clearance_m(self)
 
     @cached_property
     def clearance_lb_m(self) -> FloatArray:
@@ -135,10 +158,15 @@ class OccupancyGrid:
     @cached_property
     def free_radius(self) -> NDArray[np.uint8]:
         """The kernels' one-byte map: 0 on obstacles, else 1 + floor(clearance_lb_m / resolution) (<= 255)."""
-        cells = np.floor(np.maximum(self.clearance_lb_m, 0.0) / self.resolution_m)
-        out = (1 + np.minimum(cells, 254)).astype(np.uint8)
+        cells = self.clearance_m - math.sqrt(2.0) * self.resolution_m  # clearance_lb_m, not kept
+        np.maximum(cells, 0.0, out=cells)
+        np.divide(cells, self.resolution_m, out=cells)
+        np.floor(cells, out=cells)
+        np.minimum(cells, 254, out=cells)
+        cells += 1
+        out = cells.astype(np.uint8)
         out[self.occupied] = 0
-        return np.ascontiguousarray(out)
+        return out
 
     @classmethod
     def from_bitmap(
