@@ -86,7 +86,7 @@ def test_robust_differs_from_paper_only_where_marked() -> None:
 def test_generalist_differs_from_robust_only_where_marked() -> None:
     """generalist.toml changes exactly the keys marked CHANGED and adds one stage marked ADDED: 1000
     episodes on generated buildings 0-199, which validation expands into 200 stages of 5, all trained on
-    maps disjoint from the test set; every change names the measurement that earned it, (M?) until then."""
+    maps disjoint from the test set; every change names a measurement (M1, M2, ...) that the header gives."""
     robust, generalist = load_config("robust"), load_config("generalist")
     assert generalist.stages[:2] == robust.stages
     added = generalist.stages[2:]
@@ -102,7 +102,9 @@ def test_generalist_differs_from_robust_only_where_marked() -> None:
     assert {"agent.gamma", "policy_snapshots", "reward.variant"} <= differing
     assert text.count("# ADDED") == 1 and "[[stages]]                     # ADDED" in text
     marked = [line for line in text.splitlines() if "# CHANGED" in line or "# ADDED" in line]
-    assert len(marked) == 5 and all("(M?)" in line for line in marked)
+    labels = [re.search(r"\((M\d)\)", line) for line in marked]
+    assert len(marked) == 5 and all(labels)
+    assert all(re.search(rf"^# {m.group(1)} ", text, re.MULTILINE) for m in labels if m)
 
 
 @pytest.mark.parametrize(
