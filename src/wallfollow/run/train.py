@@ -279,7 +279,7 @@ class _Learners:
                          float(self.ret[i]), float(task.distance_m[i]), ENDS[end], epsilon)  # fmt: skip
         r.episodes.append(log)
         r.states += log.steps
-        snapshot = episode % cfg.snapshot_every == 0 or episode == len(self.plan)
+        snapshot = is_snapshot(cfg, episode, len(self.plan))
         if snapshot:
             _snapshot(r, self.agent, i, episode, self.runs[i])
         if episode == len(self.plan) and cfg.policy_snapshot_count > 1:  # before the last checkpoint
@@ -323,9 +323,14 @@ def _restore(ck: Checkpoint, agent: Learner, i: int, rng: np.random.Generator, r
     result.states = ck.states
 
 
+def is_snapshot(cfg: Config, episode: int, total: int) -> bool:
+    """Whether Q is snapshot after ``episode`` of ``total``: every ``snapshot_every`` and the last."""
+    return episode % cfg.snapshot_every == 0 or episode == total
+
+
 def snapshot_episodes(cfg: Config, total: int) -> list[int]:
-    """The episodes after which Q is snapshot: every ``snapshot_every`` and the last."""
-    return [e for e in range(1, total + 1) if e % cfg.snapshot_every == 0 or e == total]
+    """The episodes after which Q is snapshot (:func:`is_snapshot`)."""
+    return [e for e in range(1, total + 1) if is_snapshot(cfg, e, total)]
 
 
 def _average_policy(
