@@ -4,6 +4,7 @@ done seeds skipped, a changed sweep file refused, bad sweep files as one-line er
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import shutil
 import sys
@@ -18,7 +19,7 @@ from wallfollow.app.cli import main
 from wallfollow.config import StageConfig
 from wallfollow.config_io import load_config
 from wallfollow.errors import WallfollowError
-from wallfollow.experiments.sweep import aggregate, run_sweep
+from wallfollow.experiments.sweep import aggregate, run_sweep, run_sweeps
 from wallfollow.experiments.sweepfile import load_sweep, seed_ranges, slugify
 from wallfollow.experiments.testset import world_paths
 
@@ -309,3 +310,38 @@ def test_a_sweep_over_several_worlds_has_a_table_over_all_of_them(tmp_path: Path
     assert cells["stalls_per_100m"]["values"] == {"0": 2.0, "1": 2.0}  # NaN in a world: the others
     assert cells["clean_follower"]["values"] == {"0": 0.0, "1": 1.0}
     assert "all_worlds" not in aggregate(load_sweep(write(tmp_path, HEADER + variant("a"), "one.toml")), [])
+
+
+def test_sweeps_on_one_pool_run_a_shared_trial_once(
+    pooled: tuple[Path, Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Two sweeps that share a variant (the bases' own): run together, the shared trials train once, the
+    second sweep's folder gets copies under its own variant name, and both tables are those of the sweeps
+    run alone."""
+    path, out = pooled
+    other_text = (
+        HEADER.replace('"tiny"', '"tiny2"') + variant("the base") + variant("α 0.3", "agent.alpha=0.3")
+    )
+    other = write(tmp_path, other_text, "tiny2.toml")
+    alone = run_sweep(load_sweep(other), tmp_path / "alone", jobs=1, show_progress=False)
+    trained: list[list[int]] = []
+    real = wallfollow.run.train.train_many
+
+    def counting(cfgs: Any, *args: Any, **kwargs: Any) -> Any:
+        trained.append([c.seed for c in cfgs])
+        return real(cfgs, *args, **kwargs)
+
+    monkeypatch.setattr("wallfollow.experiments.trial.train_many", counting)
+    pair = [(load_sweep(path), tmp_path / "a"), (load_sweep(other), tmp_path / "b")]
+    results = run_sweeps(pair, jobs=1, show_progress=False)
+    assert len(trained) == 6  # 4 trials of the first sweep, 2 of the second's 4
+    assert outputs(tmp_path / "a") == outputs(out)
+    assert outputs(tmp_path / "b") == outputs(tmp_path / "alone")
+    assert results[1].table == alone.table
+    for base in ("paper", "robust"):
+        for seed in (0, 1):
+            copied = tmp_path / "b" / base / "the-base" / f"seed-{seed}"
+            source = tmp_path / "a" / base / "alpha-0.1-paper" / f"seed-{seed}"
+            assert (copied / "episodes.csv").read_bytes() == (source / "episodes.csv").read_bytes()
+            record = json.loads((copied / "result.json").read_text(encoding="utf-8"))
+            assert (record["base"], record["variant"]) == (base, "the base")

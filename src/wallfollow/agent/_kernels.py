@@ -69,20 +69,44 @@ def epsilon_greedy(
 # tests/naive_learners.py, so the two agree bit for bit. A visit marks the eligibility of (s, a), after the
 # decay, as e(s, a) <- keep * e(s, a) + 1: keep is 0 for a replacing trace, 1 for an accumulating one and
 # 1 - alpha for a dutch one (agent/traces.py), so the kernels need no code for the trace kind.
+# Each learner lists its nonzero traces, (s, a) pairs in ``live`` (L, S * A, 2), ``n_live`` (L,) of them:
+# decaying and adding touch only those (a trace is nonzero for the (s, a) visited this episode, often a
+# tenth of the table), and skipping the zeros changes no bit (0 * decay is 0; Q + step * 0 is Q).
 
 
 @njit(cache=True)
-def _scale(e: np.ndarray, n: int, factor: float) -> None:
-    for x in range(e.shape[1]):
-        for y in range(e.shape[2]):
-            e[n, x, y] *= factor
+def _scale(e: np.ndarray, live: np.ndarray, n_live: np.ndarray, n: int, factor: float) -> None:
+    """e <- factor * e for learner n. Only its listed (nonzero) traces are touched, since the rest stay
+    0; a trace that reaches 0 leaves the list, so listed <=> nonzero holds after every call."""
+    kept = 0
+    for i in range(n_live[n]):
+        x, y = live[n, i, 0], live[n, i, 1]
+        value = e[n, x, y] * factor
+        e[n, x, y] = value
+        if value != 0.0:
+            live[n, kept, 0], live[n, kept, 1] = x, y
+            kept += 1
+    n_live[n] = kept
 
 
 @njit(cache=True)
-def _add_scaled(q: np.ndarray, e: np.ndarray, n: int, step: float) -> None:
-    for x in range(q.shape[1]):
-        for y in range(q.shape[2]):
-            q[n, x, y] += step * e[n, x, y]
+def _mark(e: np.ndarray, live: np.ndarray, n_live: np.ndarray, n: int, s: int, a: int, keep: float) -> None:
+    """The visit of (s, a): e(s, a) <- keep * e(s, a) + 1 (>= 1), listed if it was 0."""
+    if e[n, s, a] == 0.0:
+        live[n, n_live[n], 0], live[n, n_live[n], 1] = s, a
+        n_live[n] += 1
+    e[n, s, a] = keep * e[n, s, a] + 1.0
+
+
+@njit(cache=True)
+def _add_scaled(
+    q: np.ndarray, e: np.ndarray, live: np.ndarray, n_live: np.ndarray, n: int, step: float
+) -> None:
+    """Q <- Q + step * e for learner n, on its listed traces: where e is 0, Q + step * 0 is Q itself (Q is
+    never -0.0, so not even the sign of a zero changes)."""
+    for i in range(n_live[n]):
+        x, y = live[n, i, 0], live[n, i, 1]
+        q[n, x, y] += step * e[n, x, y]
 
 
 @njit(cache=True)
@@ -120,6 +144,8 @@ def update_one(
     e: np.ndarray,
     q_old: np.ndarray,
     visits: np.ndarray,
+    live: np.ndarray,
+    n_live: np.ndarray,
     n: int,
     s: int,
     a: int,
@@ -140,18 +166,18 @@ def update_one(
     if code == SARSA_LAMBDA:
         q_next = 0.0 if terminal else q[n, s2, a2]
         delta = r + gamma * q_next - q[n, s, a]
-        _scale(e, n, decay)
-        e[n, s, a] = keep * e[n, s, a] + 1.0
-        _add_scaled(q, e, n, alpha * delta)
+        _scale(e, live, n_live, n, decay)
+        _mark(e, live, n_live, n, s, a, keep)
+        _add_scaled(q, e, live, n_live, n, alpha * delta)
         return delta
     if code == TRUE_ONLINE_SARSA:
         q_sa = q[n, s, a]
         q_next = 0.0 if terminal else q[n, s2, a2]
         delta = r + gamma * q_next - q_sa
-        _scale(e, n, decay)
-        e[n, s, a] = keep * e[n, s, a] + 1.0
+        _scale(e, live, n_live, n, decay)
+        _mark(e, live, n_live, n, s, a, keep)
         correction = q_sa - q_old[n]
-        _add_scaled(q, e, n, alpha * (delta + correction))
+        _add_scaled(q, e, live, n_live, n, alpha * (delta + correction))
         q[n, s, a] -= alpha * correction
         q_old[n] = q_next
         return delta
@@ -164,9 +190,9 @@ def update_one(
         best = _max(q, n, s2)
         greedy = q[n, s2, a2] == best
         delta = r + gamma * (0.0 if terminal else best) - q[n, s, a]
-        e[n, s, a] = keep * e[n, s, a] + 1.0
-        _add_scaled(q, e, n, alpha * delta)
-        _scale(e, n, decay if greedy else 0.0)
+        _mark(e, live, n_live, n, s, a, keep)
+        _add_scaled(q, e, live, n_live, n, alpha * delta)
+        _scale(e, live, n_live, n, decay if greedy else 0.0)
         return delta
     if code == EXPECTED_SARSA:
         expected = 0.0 if terminal else _expected(q, n, s2, epsilon)
@@ -179,7 +205,7 @@ def update_one(
 @njit(cache=True, boundscheck=True)
 def update(
     code: int,
-    tables: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    tables: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray],
     params: tuple[float, float, float, float],
     learners: np.ndarray,
     s: np.ndarray,
@@ -192,10 +218,10 @@ def update(
     delta_out: np.ndarray,
 ) -> None:
     """:func:`update_one` for learner ``learners[j]`` on row j of the transition arrays; ``tables`` =
-    (Q, traces, Q_old, visits)."""
-    q, e, q_old, visits = tables
+    (Q, traces, Q_old, visits, live traces, their count)."""
+    q, e, q_old, visits, live, n_live = tables
     for j in range(learners.shape[0]):
         delta_out[j] = update_one(
-            code, q, e, q_old, visits, learners[j], s[j], a[j], r[j], s2[j], a2[j], terminal[j], epsilon[j],
-            params,
+            code, q, e, q_old, visits, live, n_live, learners[j], s[j], a[j], r[j], s2[j], a2[j], terminal[j],
+            epsilon[j], params,
         )  # fmt: skip

@@ -17,7 +17,7 @@ from wallfollow.agent.traces import trace_keep
 
 IndexArray = NDArray[np.int64]
 FloatArray = NDArray[np.float64]
-Tables = tuple[FloatArray, FloatArray, FloatArray, NDArray[np.int64]]
+Tables = tuple[FloatArray, FloatArray, FloatArray, NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]
 Params = tuple[float, float, float, float]
 
 _STEP_NAMES = ("s", "a", "r", "s2", "a2", "terminal", "epsilon")
@@ -66,17 +66,22 @@ class Learner:
         self.q: FloatArray = np.zeros(shape)
         self.visits: NDArray[np.int64] = np.zeros(shape, dtype=np.int64)  # updates of each (s, a)
         self.traces: FloatArray = np.zeros(shape if keeps_traces else (n_learners, 0, 0))
+        # Where each learner's traces are nonzero: (s, a) pairs, n_live of them (see agent/_kernels).
+        self.live: NDArray[np.int64] = np.zeros((n_learners, self.traces[0].size, 2), dtype=np.int64)
+        self.n_live: NDArray[np.int64] = np.zeros(n_learners, dtype=np.int64)
         self.q_old: FloatArray = np.zeros(n_learners)  # Q(S', A') of the previous step (true online)
         self.params: Params = (alpha, gamma, gamma * lam, trace_keep(trace, alpha))
 
     @property
     def tables(self) -> Tables:
-        """(Q, traces, Q_old, visits): the arrays the compiled update changes in place."""
-        return self.q, self.traces, self.q_old, self.visits
+        """(Q, traces, Q_old, visits, live traces, their count): the arrays the compiled update changes in
+        place."""
+        return self.q, self.traces, self.q_old, self.visits, self.live, self.n_live
 
     def begin_episode(self, learners: IndexArray) -> None:
         """Per-episode state of ``learners`` <- 0: traces and Q_old."""
         self.traces[learners] = 0.0
+        self.n_live[learners] = 0
         self.q_old[learners] = 0.0
 
     def update(

@@ -19,7 +19,7 @@ from wallfollow.errors import WallfollowError
 from wallfollow.experiments.claims import INCONCLUSIVE, NOT_MEASURED
 from wallfollow.experiments.plots import counted
 from wallfollow.experiments.stats import Interval
-from wallfollow.experiments.sweep import SweepResult, run_sweep
+from wallfollow.experiments.sweep import SweepResult, run_sweeps
 from wallfollow.experiments.sweepfile import load_sweep
 
 
@@ -82,18 +82,20 @@ def run_beyond(
     cap_s: float | None = None,
     show_progress: bool = True,
 ) -> list[tuple[Idea, SweepResult]]:
-    """Run the sweeps of ``ideas`` (names in ``IDEAS``) into ``out/NAME/`` (done trials are skipped);
-    ``overrides`` apply to the bases, and ``seeds``, ``starts``, ``cap_s`` replace the files' own."""
+    """Run the sweeps of ``ideas`` (names in ``IDEAS``) into ``out/NAME/`` on one pool (done trials are
+    skipped; a trial two sweeps share runs once, ``sweep.run_sweeps``); ``overrides`` apply to the bases,
+    and ``seeds``, ``starts``, ``cap_s`` replace the files' own."""
     unknown = [name for name in ideas if name not in IDEA_NAMES]
     if unknown:
         raise WallfollowError(f"--beyond: unknown idea {unknown[0]!r}; known: {', '.join(IDEA_NAMES)}")
-    results = []
-    for idea in (i for i in IDEAS if i.sweep in ideas):
-        sweep = load_sweep(
-            sweep_file(idea.sweep), base_overrides=overrides, seeds=seeds, starts=starts, cap_s=cap_s
-        )
-        results.append((idea, run_sweep(sweep, out / idea.sweep, jobs=jobs, show_progress=show_progress)))
-    return results
+    chosen = [idea for idea in IDEAS if idea.sweep in ideas]
+    sweeps = [
+        (load_sweep(sweep_file(i.sweep), base_overrides=overrides, seeds=seeds, starts=starts, cap_s=cap_s),
+         out / i.sweep)
+        for i in chosen
+    ]  # fmt: skip
+    results = run_sweeps(sweeps, jobs=jobs, show_progress=show_progress, desc="beyond")
+    return list(zip(chosen, results, strict=True))
 
 
 def difference(

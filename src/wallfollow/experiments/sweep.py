@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import json
 import math
+import shutil
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -36,7 +37,10 @@ from wallfollow.run.folders import claim_folder, release_claim
 from wallfollow.run.metrics import json_safe
 from wallfollow.run.rundir import atomic_write_text
 
-__all__ = ["SweepResult", "SweepTrial", "aggregate", "load_sweep", "plan_trials", "run_sweep", "sweep_trial"]
+__all__ = [
+    "SweepResult", "SweepTrial", "aggregate", "load_sweep", "plan_trials", "run_sweep", "run_sweeps",
+    "sweep_trial",
+]  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -180,35 +184,107 @@ def run_sweep(
     the figures. ``force`` reruns seeds whose result.json was made with another config or evaluation
     (without it they are refused); seeds already done with the same config are never rerun. ``out`` is
     marked as a sweep's and locked by this process while it runs (``run/folders.py``)."""
-    out = Path(out)
-    lock = claim_folder(out, "sweep", "sweep", legacy_files=("sweep.json",))
+    one = [(sweep, Path(out))]
+    return run_sweeps(one, backend, jobs, show_progress, force, report, f"sweep {sweep.name}")[0]
+
+
+def run_sweeps(
+    sweeps: Sequence[tuple[Sweep, Path]],
+    backend: str = "local",
+    jobs: int | None = None,
+    show_progress: bool = True,
+    force: bool = False,
+    report: bool = True,
+    desc: str = "sweeps",
+) -> list[SweepResult]:
+    """:func:`run_sweep` for several sweeps, each into its own folder, on one pool: no core waits for the
+    last trial of one sweep before the next sweep begins, and the longest trials start first. A trial that
+    two sweeps share (the same resolved config, seeds and evaluation, such as a base config's own variant)
+    runs once; the other folders get a copy of its seeds' runs, with records of their own."""
+    locks = []
     try:
-        return _run_claimed(sweep, out, backend, jobs, show_progress, force, report)
+        for _sweep, out in sweeps:
+            locks.append(claim_folder(out, "sweep", "sweep", legacy_files=("sweep.json",)))
+        plans = [plan_trials(sweep, out, force) for sweep, out in sweeps]
+        specs = [spec for planned, _done in plans for spec in planned]
+        got = _run_once_each(specs, backend, jobs, show_progress, desc)
+        results, k = [], 0
+        for (sweep, out), (planned, done) in zip(sweeps, plans, strict=True):
+            new = [r for i in range(k, k + len(planned)) for r in got[i]]
+            k += len(planned)
+            result = _result(sweep, done, new, sum(len(s.trial.seeds) for s in planned))
+            if report:
+                result.report_path = write_sweep_report(sweep, result.table, out)
+            results.append(result)
+        return results
     finally:
-        release_claim(lock)
+        for lock in locks:
+            release_claim(lock)
 
 
-def _run_claimed(
-    sweep: Sweep, out: Path, backend: str, jobs: int | None, show_progress: bool, force: bool, report: bool
+def _run_once_each(
+    specs: Sequence[SweepTrial], backend: str, jobs: int | None, show_progress: bool, desc: str
+) -> list[list[dict[str, Any]]]:
+    """The records of every trial of ``specs``, in order: each distinct trial run, the longest first, and
+    each repeat of one given copies of its runs (:func:`_copy_trial`)."""
+    runs: dict[tuple[Any, ...], int] = {}  # a trial's key -> the index of the spec that runs it
+    for i, spec in enumerate(specs):
+        runs.setdefault(_trial_key(spec), i)
+    order = sorted(set(runs.values()), key=lambda i: -specs[i].trial.units)
+    got: dict[int, list[dict[str, Any]]] = {}
+    total = sum(specs[i].trial.units for i in order)
+    numbered = [(i, specs[i]) for i in order]
+    with progress_bar(desc, total, UNITS, show_progress) as bar:
+        for i, records in run_all(_numbered, numbered, jobs, backend, bar, _job_units, show_progress):
+            got[i] = records
+    for i, spec in enumerate(specs):
+        if i not in got:
+            first = runs[_trial_key(spec)]
+            got[i] = _copy_trial(specs[first], spec, got[first])
+    return [got[i] for i in range(len(specs))]
+
+
+def _result(
+    sweep: Sweep, done: Sequence[dict[str, Any]], new: Sequence[dict[str, Any]], trained: int
 ) -> SweepResult:
-    specs, done = plan_trials(sweep, out, force)
-    by_key = {(r["base"], r["variant"], r["seed"]): r for r in done}
-    total = sum(s.trial.units for s in specs)
-    with progress_bar(f"sweep {sweep.name}", total, UNITS, show_progress) as bar:
-        for records in run_all(sweep_trial, specs, jobs, backend, bar, _units, verbose=show_progress):
-            for r in records:
-                by_key[(r["base"], r["variant"], r["seed"])] = r
+    """The sweep's result from the records of seeds done before and of those just run."""
+    by_key = {(r["base"], r["variant"], r["seed"]): r for r in [*done, *new]}
     ordered = [by_key[(b, v.name, s)] for b in sweep.bases for v in sweep.variants for s in sweep.seeds]
-    trained = sum(len(s.trial.seeds) for s in specs)
-    result = SweepResult(sweep, ordered, aggregate(sweep, ordered), trained=trained, skipped=len(done))
-    if report:
-        result.report_path = write_sweep_report(sweep, result.table, out)
-    return result
+    return SweepResult(sweep, ordered, aggregate(sweep, ordered), trained=trained, skipped=len(done))
 
 
-def _units(spec: SweepTrial) -> int:
+def _numbered(job: tuple[int, SweepTrial], report: Report | None = None) -> tuple[int, list[dict[str, Any]]]:
+    """:func:`sweep_trial` of ``job = (number, trial)``, the number returned with the records."""
+    return job[0], sweep_trial(job[1], report)
+
+
+def _job_units(job: tuple[int, SweepTrial]) -> int:
     """A trial's progress units (what a Ray task reports when it finishes)."""
-    return spec.trial.units
+    return job[1].trial.units
+
+
+def _trial_key(spec: SweepTrial) -> tuple[Any, ...]:
+    """What makes two trials give the same bytes: the resolved config, the seeds and the evaluation."""
+    return (config_sha256(spec.trial.cfg), spec.trial.seeds, spec.trial.points, json.dumps(spec.evaluation))
+
+
+def _copy_trial(
+    done: SweepTrial, copy: SweepTrial, records: Sequence[dict[str, Any]]
+) -> list[dict[str, Any]]:
+    """Give ``copy``'s folder the runs of ``done`` (the same trial in another sweep) and records of its
+    own: each run copied whole, then its ``result.json`` written last, with ``copy``'s base and variant."""
+    out = []
+    for record in records:
+        seed = int(record["seed"])
+        src, dst = done.trial.run_path(seed), copy.trial.run_path(seed)
+        if dst.exists():
+            shutil.rmtree(dst)
+        shutil.copytree(src, dst, ignore=shutil.ignore_patterns("result.json"))
+        mine = {**record, "base": copy.base, "variant": copy.variant, "overrides": list(copy.overrides)}
+        text = json.dumps(mine, indent=2, ensure_ascii=False) + "\n"
+        atomic_write_text(dst / "result.json", text)
+        out.append(json.loads(text))
+    return out
 
 
 def _finite(v: Any) -> float | None:

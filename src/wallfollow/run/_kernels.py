@@ -150,41 +150,54 @@ def _noisy_classes(
 
 
 @njit(inline="always")
-def _step(
-    task: tuple[Any, ...], n: int, a: int, noise: np.ndarray | None, scratch: tuple[Any, ...]
-) -> tuple[int, float, int]:
-    """Robot n holds action a for the state's cycles, senses (the fast path, or a full scan plus the noise
-    row ``noise``) and goes through the task's rules: (next state, reward, end code)."""
+def _unpack(task: tuple[Any, ...], one: np.ndarray) -> tuple[Any, ...]:
+    """The arrays and numbers of ``task`` (``WallFollowTasks.kernel_args()``) and the index buffer ``one``
+    as one flat tuple, unpacked once per kernel call, outside the per-state loop. Why the loops then write
+    the fast step out rather than call a function: numba counts a reference for every array read out of a
+    tuple and for every array argument of an inlined function, two atomic updates per array and state,
+    which cost about a tenth of a training step."""
     free_map, body, beams, sensing, poses, stalled, classes, cycle_s, commands, table, cycles = task[:11]
+    rules, tracks = task[11], task[12]
     free, free_body, res, ox, oy = free_map  # the laser's layer and the body's, on one frame
     footprint, radius_m, substep_m, collide = body
     mount, beam_cos, beam_sin = beams
     region_of_beam, max_range_m, low_m, high_m = sensing
-    one, ranges, mins = scratch
+    return (
+        free, free_body, res, ox, oy, footprint, radius_m, substep_m, collide, mount, beam_cos, beam_sin,
+        region_of_beam, max_range_m, low_m, high_m, poses, stalled, classes, cycle_s, commands, table, cycles,
+        rules, tracks, one,
+    )  # fmt: skip
+
+
+@njit(inline="always")
+def _noisy_step(
+    task: tuple[Any, ...], n: int, a: int, noise: np.ndarray, scratch: tuple[Any, ...]
+) -> tuple[int, float, int]:
+    """Robot n holds action a for the state's cycles, senses by a full scan plus the noise row ``noise``
+    and goes through the task's rules: (next state, reward, end code). A noise-free laser takes the fast
+    path instead (the same move, then ``classify`` in place of the scan), written out in the loops."""
+    free_map, body, beams, sensing, poses, stalled, classes, cycle_s, commands, table, cycles = task[:11]
+    free, free_body, res, ox, oy = free_map
+    footprint, radius_m, substep_m, collide = body
+    mount, beam_cos, beam_sin = beams
+    max_range_m = sensing[1]
+    ranges, mins = scratch
     commands[n, 0], commands[n, 1] = table[a, 0], table[a, 1]
-    if noise is None:
-        one[0] = n
-        sim_kernels.step_and_classify(
-            free_body, free, res, ox, oy, poses, commands, cycle_s, cycles, footprint, radius_m, substep_m,
-            collide, mount, beam_cos, beam_sin, region_of_beam, max_range_m, low_m, high_m, one, stalled,
-            classes,
-        )  # fmt: skip
-    else:
-        row = slice(n, n + 1)
-        sim_kernels.move(
-            free_body, res, ox, oy, poses[row], commands[row], cycle_s, cycles, footprint, radius_m,
-            substep_m, collide, stalled[row],
-        )  # fmt: skip
-        sim_kernels.scan(free, res, ox, oy, poses[row], mount, beam_cos, beam_sin, max_range_m, ranges)
-        _noisy_classes(ranges[0], noise, sensing, classes[n], mins)
+    row = slice(n, n + 1)
+    sim_kernels.move(
+        free_body, res, ox, oy, poses[row], commands[row], cycle_s, cycles, footprint, radius_m,
+        substep_m, collide, stalled[row],
+    )  # fmt: skip
+    sim_kernels.scan(free, res, ox, oy, poses[row], mount, beam_cos, beam_sin, max_range_m, ranges)
+    _noisy_classes(ranges[0], noise, sensing, classes[n], mins)
     return task_kernels.rule_one(n, a, classes, stalled, poses, task[11], task[12])
 
 
 @njit(inline="always")
-def _scratch(task: tuple[Any, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Scratch arrays of :func:`_step`: the robot's index, one full scan, the regions' minima."""
+def _scratch(task: tuple[Any, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """Scratch arrays of :func:`_noisy_step`: one full scan, the regions' minima."""
     beams, classes = task[2], task[6]
-    return np.empty(1, np.int64), np.empty((1, beams[1].shape[0])), np.empty(classes.shape[1])
+    return np.empty((1, beams[1].shape[0])), np.empty(classes.shape[1])
 
 
 # --- training: epsilon-greedy episodes of L learners -----------------------------------------------------
@@ -203,29 +216,41 @@ def learn(
     """Run learner n = ``learners[j]`` (robot n of the task) until its episode ends or it needs a draw:
     ``status[j]`` = the end code, ``NEED_UNIFORMS`` or ``NEED_NOISE``.
 
-    ``task`` is ``WallFollowTasks.kernel_args()``; ``learner`` = (update code, (Q, traces, Q_old, visits),
+    ``task`` is ``WallFollowTasks.kernel_args()``; ``learner`` = (update code, ``Learner.tables``,
     (alpha, gamma, decay, keep)); ``behaviour`` = (uniforms (L, block, 2), pairs used (L,)); ``episode`` =
     (state, action, epsilon, return, phase, and the last step's next state, reward and end code), per
     learner, the phase ``FIRST`` at an episode's start (its first action is due), then ``STEP`` and ``UPDATE``
     (the step is done; its next action and the update are due) in turn;
     ``noise`` = (rows drawn, rows read, noise (L, rows, beams)), None for a noise-free laser.
     """
-    code, (q, e, q_old, visits), params = learner
+    code, (q, e, q_old, visits, live, n_live), params = learner
     uniforms, used = behaviour
     s, a, eps, ret, phase, p_state, p_reward, p_end = episode
+    (free, free_body, res, ox, oy, footprint, radius_m, substep_m, collide, mount, beam_cos, beam_sin,
+     region_of_beam, max_range_m, low_m, high_m, poses, stalled, classes, cycle_s, commands, table, cycles,
+     rules, tracks, one) = _unpack(task, np.empty(1, np.int64))  # fmt: skip
     scratch = _scratch(task)
     for j in range(learners.shape[0]):
         n = learners[j]
         while True:
             if phase[n] == STEP:  # the step; its outcome kept while the next action waits for uniforms
                 if noise is None:
-                    p_state[n], p_reward[n], p_end[n] = _step(task, n, a[n], None, scratch)
+                    # The step of _noisy_step by the fast path, written out here (see _unpack).
+                    commands[n, 0], commands[n, 1], one[0] = table[a[n], 0], table[a[n], 1], n
+                    sim_kernels.step_and_classify(
+                        free_body, free, res, ox, oy, poses, commands, cycle_s, cycles, footprint, radius_m,
+                        substep_m, collide, mount, beam_cos, beam_sin, region_of_beam, max_range_m, low_m,
+                        high_m, one, stalled, classes,
+                    )  # fmt: skip
+                    p_state[n], p_reward[n], p_end[n] = task_kernels.rule_one(
+                        n, a[n], classes, stalled, poses, rules, tracks
+                    )
                 else:
                     drawn, read, rows = noise
                     if read[n] >= drawn[n]:
                         status[j] = NEED_NOISE
                         break
-                    p_state[n], p_reward[n], p_end[n] = _step(task, n, a[n], rows[n, read[n]], scratch)
+                    p_state[n], p_reward[n], p_end[n] = _noisy_step(task, n, a[n], rows[n, read[n]], scratch)
                     read[n] += 1
                 phase[n] = UPDATE
             k = used[n]
@@ -242,7 +267,7 @@ def learn(
                 continue
             terminal = end == task_kernels.STALL or end == task_kernels.LOST_WALL
             agent_kernels.update_one(
-                code, q, e, q_old, visits, n, s[n], a[n], r, s2, a2, terminal, eps[n], params
+                code, q, e, q_old, visits, live, n_live, n, s[n], a[n], r, s2, a2, terminal, eps[n], params
             )
             ret[n] += r
             s[n], a[n] = s2, a2  # easy to overlook
@@ -290,9 +315,11 @@ def roll_out(
     """
     q, table_of, picks, ties_out = greedy
     poses_rec, states_rec, actions_rec, rewards_rec = record
-    poses, tracks = task[4], task[12]
-    steps, states = tracks[2], tracks[3]
+    (free, free_body, res, ox, oy, footprint, radius_m, substep_m, collide, mount, beam_cos, beam_sin,
+     region_of_beam, max_range_m, low_m, high_m, poses, stalled, classes, cycle_s, commands, table, cycles,
+     rules, tracks, one) = _unpack(task, np.empty(1, np.int64))  # fmt: skip
     scratch = _scratch(task)
+    steps, states = tracks[2], tracks[3]
     for j in range(robots.shape[0]):
         n = robots[j]
         while True:
@@ -302,13 +329,20 @@ def roll_out(
                 status[j] = NEED_TIE
                 break
             if noise is None:
-                s2, r, end = _step(task, n, a, None, scratch)
+                # The step of _noisy_step by the fast path, written out here (see _unpack).
+                commands[n, 0], commands[n, 1], one[0] = table[a, 0], table[a, 1], n
+                sim_kernels.step_and_classify(
+                    free_body, free, res, ox, oy, poses, commands, cycle_s, cycles, footprint, radius_m,
+                    substep_m, collide, mount, beam_cos, beam_sin, region_of_beam, max_range_m, low_m, high_m,
+                    one, stalled, classes,
+                )  # fmt: skip
+                s2, r, end = task_kernels.rule_one(n, a, classes, stalled, poses, rules, tracks)
             else:
                 drawn, read, rows = noise
                 if read[n] >= drawn[n]:
                     status[j] = NEED_NOISE
                     break
-                s2, r, end = _step(task, n, a, rows[n, read[n]], scratch)
+                s2, r, end = _noisy_step(task, n, a, rows[n, read[n]], scratch)
                 read[n] += 1
             picks[n] = -1
             t = steps[n]
