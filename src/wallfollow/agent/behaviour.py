@@ -34,7 +34,7 @@ class EpsilonGreedyBehaviour:
 
     def refill(self, learner: int, rng: np.random.Generator) -> None:
         """Draw learner ``learner``'s next block from its generator (when its block is used up)."""
-        self.uniforms[learner] = rng.random((self.block, 2))
+        rng.random(out=self.uniforms[learner])  # the values of rng.random((block, 2)), in place
         self.used[learner] = 0
 
     def act(

@@ -20,7 +20,7 @@ from __future__ import annotations
 import json
 import math
 import shutil
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -198,25 +198,37 @@ def run_sweeps(
     desc: str = "sweeps",
 ) -> list[SweepResult]:
     """:func:`run_sweep` for several sweeps, each into its own folder, on one pool: no core waits for the
-    last trial of one sweep before the next sweep begins, and the longest trials start first. A trial that
-    two sweeps share (the same resolved config, seeds and evaluation, such as a base config's own variant)
-    runs once; the other folders get a copy of its seeds' runs, with records of their own."""
+    last trial of one sweep before the next sweep begins, the longest trials start first, and a sweep's
+    report is written as soon as its last trial is in. A trial that two sweeps share (the same resolved
+    config, seeds and evaluation, such as a base config's own variant) runs once; the other folders get a
+    copy of its seeds' runs, with records of their own."""
     locks = []
     try:
         for _sweep, out in sweeps:
             locks.append(claim_folder(out, "sweep", "sweep", legacy_files=("sweep.json",)))
         plans = [plan_trials(sweep, out, force) for sweep, out in sweeps]
         specs = [spec for planned, _done in plans for spec in planned]
-        got = _run_once_each(specs, backend, jobs, show_progress, desc)
-        results, k = [], 0
-        for (sweep, out), (planned, done) in zip(sweeps, plans, strict=True):
-            new = [r for i in range(k, k + len(planned)) for r in got[i]]
-            k += len(planned)
-            result = _result(sweep, done, new, sum(len(s.trial.seeds) for s in planned))
+        owner = [k for k, (planned, _done) in enumerate(plans) for _spec in planned]  # spec -> its sweep
+        missing = [len(planned) for planned, _done in plans]
+        new: list[list[dict[str, Any]]] = [[] for _ in sweeps]
+        results: dict[int, SweepResult] = {}
+
+        def finish(k: int) -> None:
+            (sweep, out), (planned, done) = sweeps[k], plans[k]
+            results[k] = _result(sweep, done, new[k], sum(len(s.trial.seeds) for s in planned))
             if report:
-                result.report_path = write_sweep_report(sweep, result.table, out)
-            results.append(result)
-        return results
+                results[k].report_path = write_sweep_report(sweep, results[k].table, out)
+
+        for k in range(len(sweeps)):
+            if not missing[k]:
+                finish(k)
+        for i, records in _run_once_each(specs, backend, jobs, show_progress, desc):
+            k = owner[i]
+            new[k] += records
+            missing[k] -= 1
+            if not missing[k]:
+                finish(k)
+        return [results[k] for k in range(len(sweeps))]
     finally:
         for lock in locks:
             release_claim(lock)
@@ -224,24 +236,23 @@ def run_sweeps(
 
 def _run_once_each(
     specs: Sequence[SweepTrial], backend: str, jobs: int | None, show_progress: bool, desc: str
-) -> list[list[dict[str, Any]]]:
-    """The records of every trial of ``specs``, in order: each distinct trial run, the longest first, and
-    each repeat of one given copies of its runs (:func:`_copy_trial`)."""
+) -> Iterator[tuple[int, list[dict[str, Any]]]]:
+    """(index in ``specs``, records) of every trial as it finishes: each distinct trial run, the longest
+    first, and each repeat of one given copies of its runs (:func:`_copy_trial`) as soon as it is done."""
     runs: dict[tuple[Any, ...], int] = {}  # a trial's key -> the index of the spec that runs it
+    repeats: dict[int, list[int]] = {}
     for i, spec in enumerate(specs):
-        runs.setdefault(_trial_key(spec), i)
-    order = sorted(set(runs.values()), key=lambda i: -specs[i].trial.units)
-    got: dict[int, list[dict[str, Any]]] = {}
+        first = runs.setdefault(_trial_key(spec), i)
+        if first != i:
+            repeats.setdefault(first, []).append(i)
+    order = sorted(runs.values(), key=lambda i: -specs[i].trial.units)
     total = sum(specs[i].trial.units for i in order)
     numbered = [(i, specs[i]) for i in order]
     with progress_bar(desc, total, UNITS, show_progress) as bar:
         for i, records in run_all(_numbered, numbered, jobs, backend, bar, _job_units, show_progress):
-            got[i] = records
-    for i, spec in enumerate(specs):
-        if i not in got:
-            first = runs[_trial_key(spec)]
-            got[i] = _copy_trial(specs[first], spec, got[first])
-    return [got[i] for i in range(len(specs))]
+            yield i, records
+            for j in repeats.get(i, []):
+                yield j, _copy_trial(specs[i], specs[j], records)
 
 
 def _result(

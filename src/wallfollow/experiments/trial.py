@@ -90,7 +90,8 @@ def run_trial(spec: TrialSpec, report: Report | None = None) -> list[SeedResult]
         for c, m in zip(cfgs, metas, strict=True)
     ]
     counter = _Counter(report)
-    results = train_many(cfgs, runs, counter.episode)
+    # No checkpoints between start and end: an interrupted trial's seeds train again from scratch.
+    results = train_many(cfgs, runs, counter.episode, interim_checkpoints=False)
     counter.flush()
     for run, meta, result in zip(runs, metas, results, strict=True):
         run.write_meta(

@@ -143,10 +143,13 @@ def train_many(
     progress: ManyProgress | None = None,
     stop: Callable[[], bool] | None = None,
     resumes: Sequence[Checkpoint | None] | None = None,
+    interim_checkpoints: bool = True,
 ) -> list[TrainResult]:
     """Train one learner per config in lockstep: configs that differ only in ``seed``, one robot each in
     every stage's world. Learner i draws only from its own Generator and updates only its own table, so
-    its run is byte-identical to ``train(cfgs[i])``.
+    its run is byte-identical to ``train(cfgs[i])``. Without ``interim_checkpoints`` a run is
+    checkpointed only at its start, end or stop (for work that is redone whole when interrupted, such as
+    a sweep's trial); its files at the end are the same.
 
     Each call of the compiled loop (``run/_kernels.learn``) runs every learner of a stage on until its
     episode ends or its next random draw is due; the draw is made here, from the learner's Generator, in
@@ -159,7 +162,7 @@ def train_many(
     tasks = [WallFollowTasks(cfg, st.world, st.max_episode_s, n) for st in cfg.stages]  # every map first
     agent = make_learner(cfg.agent, n, tasks[0].encoder)
     behaviour = EpsilonGreedyBehaviour(n)
-    book = _Learners(cfgs, runs, resumes, tasks, agent, behaviour, progress, stop)
+    book = _Learners(cfgs, runs, resumes, tasks, agent, behaviour, progress, stop, interim_checkpoints)
     rngs, noise = book.rngs, book.noise
     learner, draws = (agent.code, agent.tables, agent.params), (behaviour.uniforms, behaviour.used)
     compiled = [task.kernel_args() for task in tasks]
@@ -192,10 +195,12 @@ class _Learners:
         behaviour: EpsilonGreedyBehaviour,
         progress: ManyProgress | None,
         stop: Callable[[], bool] | None,
+        interim: bool = True,
     ) -> None:
         n = len(cfgs)
         self.cfg, self.tasks, self.agent, self.behaviour = cfgs[0], tasks, agent, behaviour
         self.progress, self.stop, self.stopping = progress, stop, False
+        self.interim = interim  # checkpoints between the start and the end (train_many's interim_checkpoints)
         self.runs = list(runs) if runs is not None else [None] * n
         resumes = list(resumes) if resumes is not None else [None] * n
         self.plan = list(schedule(self.cfg))  # the same curriculum for every learner
@@ -206,6 +211,7 @@ class _Learners:
                        for c, r, ck in zip(cfgs, self.runs, resumes, strict=True)]  # fmt: skip
         self.s, self.a = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)  # state, next action
         self.stage = np.full(n, -1, dtype=np.int64)  # -1: not in an episode
+        self._groups: list[tuple[int, NDArray[np.int64]]] | None = None  # see groups()
         self.eps, self.ret, self.starts = np.zeros(n), np.zeros(n), np.zeros((n, 3))
         # Where each learner is in the compiled loop; the outcome of a step whose update waits for uniforms.
         self.phase = np.zeros(n, dtype=np.int64)
@@ -230,11 +236,16 @@ class _Learners:
         return [i for i, r in enumerate(self.results) if len(r.episodes) < len(self.plan)]
 
     def groups(self) -> list[tuple[int, NDArray[np.int64]]]:
-        """(stage, learner indices) of every stage that has learners in an episode."""
-        return [(k, idx) for k in range(len(self.tasks)) if (idx := np.flatnonzero(self.stage == k)).size]
+        """(stage, learner indices) of every stage that has learners in an episode; kept until an episode
+        ends or begins (most calls of the compiled loop return for a refill of uniforms)."""
+        if self._groups is None:
+            stages = np.unique(self.stage[self.stage >= 0]).tolist()
+            self._groups = [(k, np.flatnonzero(self.stage == k)) for k in stages]
+        return self._groups
 
     def begin(self, learners: list[int]) -> None:
         """Start each learner's next episode, the learners of each stage together."""
+        self._groups = None
         for i in learners:
             self.stage[i], _, self.eps[i] = self.plan[len(self.results[i].episodes)]
         for k, task in enumerate(self.tasks):
@@ -263,6 +274,7 @@ class _Learners:
         """Log the episodes of learners ``idx`` that ended with ``ends``, snapshot and checkpoint, and begin
         the learners' next ones."""
         more = []
+        self._groups = None
         for i, end in zip(idx.tolist(), ends.tolist(), strict=True):
             self.noise.settle(i, self.rngs[i])  # before any other draw, and before a checkpoint
             self.stage[i] = -1
@@ -289,7 +301,8 @@ class _Learners:
         asked = self.stopping or (self.stop is not None and self.stop())
         r.stopped = asked and episode < len(self.plan)
         self.stopping = self.stopping or r.stopped
-        if snapshot or r.stopped or self.savers[i].due():
+        last = episode == len(self.plan)
+        if r.stopped or last or (self.interim and (snapshot or self.savers[i].due())):
             rows = [e.row() for e in r.episodes]
             self.savers[i].save(
                 self.agent.q[i], self.agent.visits[i], self.rngs[i], rows, r.states, self.replay[i]
