@@ -209,8 +209,8 @@ def _reproduce_into(
     everything = dict(configs.learned)
     if configs.rule is not None:
         everything[RULE] = configs.rule
-    trials = plan_trials(out, everything, seeds, evals, jobs)
-    results: list[dict[str, Any]] = []
+    trials = sorted(plan_trials(out, everything, seeds, evals, jobs), key=lambda t: -t.trial.units)
+    results: list[dict[str, Any]] = []  # the longest trials first, so the pool is not left with one
     with progress_bar("reproduce", sum(t.trial.units for t in trials), UNITS, show_progress) as bar:
         for records in run_all(config_trial, trials, jobs, report=bar, units=_units):
             results += records
