@@ -324,6 +324,16 @@ CASES = [
         "forward faster than the robot", _train("actions.forward_mps=100"), "actions.forward_mps: must be in"
     ),
     Case("turn faster than the robot", _train("actions.turn_degps=200"), "actions.turn_degps"),
+    Case(
+        "an extra action without its turn rate",
+        _train("actions.extra_mps=[0.3]"),
+        "actions.extra_degps: must be set together",
+    ),
+    Case(
+        "an extra arc faster than the robot",
+        _train("actions.extra_mps=[0.9]", "actions.extra_degps=[30]"),
+        "actions.extra_mps.0: must be in",
+    ),
     Case("a robot at 1e9 m/s", _train("robot.max_speed_mps=1e9"), "robot.max_speed_mps"),
     Case("a 10 s control cycle", _train("episode.cycle_s=10"), "episode.cycle_s: must be in [0.001, 1]"),
     Case("a 1 ns control cycle", _train("episode.cycle_s=1e-9"), "episode.cycle_s"),

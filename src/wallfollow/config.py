@@ -58,11 +58,24 @@ class EncoderConfig:
 
 @dataclass(frozen=True)
 class ActionsConfig:
-    """Forward, turn left, turn right. The paper gives no speeds: these are ours, Pioneer-like."""
+    """Forward, turn left, turn right. The paper gives no speeds: these are ours, Pioneer-like.
+
+    ``extra_mps`` and ``extra_degps`` (ours, a departure from the paper; unset: none) add actions after the
+    three, action 3 + i driving ``extra_mps[i]`` [m/s] forward while turning ``extra_degps[i]`` [deg/s]
+    counter-clockwise (left; negative: right), e.g. a wide left arc that sweeps back to a lost wall. Eq. 3
+    counts them as turns (``task/reward.py``); the hand-written rule never takes them.
+    """
 
     forward_mps: float = 0.3
     turn_mps: float = 0.05  # the turns' "very minor forward component"
     turn_degps: float = 40.0
+    extra_mps: tuple[float, ...] | None = None  # forward speed [m/s] of each extra action
+    extra_degps: tuple[float, ...] | None = None  # turn rate [deg/s] of each, counter-clockwise positive
+
+    @property
+    def n_actions(self) -> int:
+        """Forward, left, right and the extra actions."""
+        return 3 + len(self.extra_mps or ())
 
 
 @dataclass(frozen=True)
@@ -212,6 +225,8 @@ MAX_SPEED_MPS = 10.0  # robot.max_speed_mps (a Pioneer: 0.5); a cycle's collisio
 MAX_TURN_RATE_DEGPS = 1080.0  # robot.max_turn_rate_degps: three turns a second (a Pioneer: 90)
 MAX_LASER_RANGE_M = 1000.0
 MAX_BEAMS = 100_000
+MAX_EXTRA_ACTIONS = 6  # actions.extra_mps: a tabular learner's table grows with every one
+MAX_ACTIONS = 3 + MAX_EXTRA_ACTIONS  # columns of a Q table
 MAX_POLICY_SNAPSHOTS = 1_000  # Q snapshots one greedy policy averages (all held in memory at once)
 NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._+-]{0,63}")  # one path component of safe characters
 
@@ -315,6 +330,7 @@ def _validate_body(cfg: Config) -> None:
     _range(act.turn_mps, 0, robot.max_speed_mps, "actions.turn_mps", unit=limit)
     turn = " deg/s (robot.max_turn_rate_degps)"
     _range(act.turn_degps, 0, robot.max_turn_rate_degps, "actions.turn_degps", open_lo=True, unit=turn)
+    _validate_extra_actions(act, robot)
     lz, enc = cfg.laser, cfg.encoder
     _range(lz.fov_deg, 0, 360, "laser.fov_deg", open_lo=True)
     _range(lz.beams, 1, MAX_BEAMS, "laser.beams")
@@ -326,6 +342,28 @@ def _validate_body(cfg: Config) -> None:
         f"most {MAX_LASER_RANGE_M:g} m, got {lz.max_range_m:g}",
     )
     _check(lz.noise_std_m >= 0, "laser.noise_std_m", "must be >= 0")
+
+
+def _validate_extra_actions(act: ActionsConfig, robot: RobotConfig) -> None:
+    """Both lists or neither, as long as each other, each action within the robot's limits and moving."""
+    v, w = act.extra_mps, act.extra_degps
+    if v is None or w is None:
+        key = "actions.extra_degps" if v is not None else "actions.extra_mps"
+        together = "must be set together with actions.extra_mps and actions.extra_degps (one each)"
+        _check(v is None and w is None, key, together)
+        return
+    many = f"must list 1 to {MAX_EXTRA_ACTIONS} speeds (or be left out: no extra action), got {len(v)}"
+    _check(1 <= len(v) <= MAX_EXTRA_ACTIONS, "actions.extra_mps", many)
+    one_each = f"must list one turn rate per speed of actions.extra_mps ({len(v)}), got {len(w)}"
+    _check(len(w) == len(v), "actions.extra_degps", one_each)
+    limit = " m/s (robot.max_speed_mps: faster is not a clip, it is an error)"
+    turn = " deg/s (robot.max_turn_rate_degps, either way)"
+    top = robot.max_turn_rate_degps
+    for i, (mps, degps) in enumerate(zip(v, w, strict=True)):
+        _range(mps, 0, robot.max_speed_mps, f"actions.extra_mps.{i}", unit=limit)
+        _range(degps, -top, top, f"actions.extra_degps.{i}", unit=turn)
+        still = "an action that neither drives nor turns would stand still until the time cap"
+        _check(mps > 0 or degps != 0, f"actions.extra_mps.{i}", still)
 
 
 def _check_resolution(resolution_m: float | None, key: str) -> None:

@@ -26,6 +26,7 @@ from wallfollow.errors import WallfollowError
 from wallfollow.optional import import_pygame
 from wallfollow.sim.starts import StartSampler
 from wallfollow.task.encoding import StateEncoder
+from wallfollow.task.reward import action_name
 from wallfollow.task.task import END_TIME, ENDS, RUNNING, WallFollowTask, WallFollowTasks
 
 OBSERVATIONS = ("state", "scan")
@@ -97,6 +98,12 @@ def _start_pose(options: dict[str, Any] | None) -> NDArray[np.float64] | None:
     return pose
 
 
+def _actions_help(cfg: Config) -> str:
+    """``Discrete(3) (0 forward, 1 left, 2 right)``, with the config's extra actions."""
+    n = cfg.actions.n_actions
+    return f"Discrete({n}) ({', '.join(f'{a} {action_name(a)}' for a in range(n))})"
+
+
 def _observation_space(observation: str, cfg: Config, n_states: int) -> spaces.Space[Any]:
     if observation == "state":
         return spaces.Discrete(n_states)
@@ -118,7 +125,9 @@ class WallFollowEnv(gym.Env[Any, np.int64]):
     the trainer uses; this class only adapts it to Gymnasium.
 
     ## Action Space
-    ``Discrete(3)``; each action is held for 5 control cycles of 0.05 s (one state, 0.25 s).
+    ``Discrete(3)``; each action is held for 5 control cycles of 0.05 s (one state, 0.25 s). A config with
+    extra actions (``actions.extra_mps``, ``extra_degps``; ours) has ``Discrete(3 + k)``, action 3 + i the
+    i-th extra one.
 
     | Num | Action     | v [m/s] | omega [deg/s] |
     |-----|------------|---------|---------------|
@@ -197,7 +206,7 @@ class WallFollowEnv(gym.Env[Any, np.int64]):
         self.task = WallFollowTask(cfg, self.world_name, float(max_episode_s) if max_episode_s else _NO_CAP_S)
         self.observation = observation
         self.observation_space = _observation_space(observation, cfg, self.task.encoder.n_states)
-        self.action_space = spaces.Discrete(3)
+        self.action_space = spaces.Discrete(self.task.n_actions)
         self.render_mode = render_mode
         self._capped = max_episode_s is not None
         self._trail: deque[tuple[float, float]] = deque(maxlen=MAX_TRAIL_POINTS)
@@ -244,9 +253,7 @@ class WallFollowEnv(gym.Env[Any, np.int64]):
         if not self._started:
             raise WallfollowError("call reset() before step()")
         if isinstance(action, bool | np.bool_) or not self.action_space.contains(action):
-            raise WallfollowError(
-                f"action must be an integer in Discrete(3) (0 forward, 1 left, 2 right), got {action!r}"
-            )
+            raise WallfollowError(f"action must be an integer in {_actions_help(self.cfg)}, got {action!r}")
         a = int(action)
         step = self.task.step(a)
         x, y = self.task.world.poses_view[0, :2].tolist()
@@ -267,7 +274,7 @@ class WallFollowEnv(gym.Env[Any, np.int64]):
             w = self.task.world
             self._renderer = FrameRenderer(
                 w.grid, w.robot.footprint, w.laser, self.task.regions,
-                reward_region=self.task.encoder.reward_region,
+                reward_region=self.task.encoder.reward_region, n_actions=self.task.n_actions,
             )  # fmt: skip
         return self._renderer
 
@@ -375,7 +382,7 @@ class WallFollowVectorEnv(VectorEnv[Any, Any, Any]):
             max_episode_steps = max(1, round(cap_s / cfg.state_s))
         self.max_episode_steps = int(max_episode_steps)
         self.single_observation_space = _observation_space(observation, cfg, self.encoder.n_states)
-        self.single_action_space = spaces.Discrete(3)
+        self.single_action_space = spaces.Discrete(self.tasks.n_actions)
         self.observation_space = batch_space(self.single_observation_space, n)
         self.action_space = batch_space(self.single_action_space, n)
         self.render_mode = None
@@ -428,11 +435,10 @@ class WallFollowVectorEnv(VectorEnv[Any, Any, Any]):
         if (
             given.dtype.kind not in "iu"
             or given.shape != (self.num_envs,)
-            or ((given < 0) | (given > 2)).any()
+            or ((given < 0) | (given >= self.tasks.n_actions)).any()
         ):
             raise WallfollowError(
-                f"actions must be {self.num_envs} integers in Discrete(3) (0 forward, 1 left, 2 right), "
-                f"got {actions!r}"
+                f"actions must be {self.num_envs} integers in {_actions_help(self.cfg)}, got {actions!r}"
             )
         a = given.astype(np.int64)
         resetting = self._needs_reset.copy()

@@ -22,6 +22,7 @@ from PIL import Image, ImageDraw, ImageFont
 
 from wallfollow.sim.grid import OccupancyGrid
 from wallfollow.sim.laser import LaserSpec, RangeRegions
+from wallfollow.task.reward import action_name
 
 RGBArray = NDArray[np.uint8]
 FloatArray = NDArray[np.float64]
@@ -46,7 +47,6 @@ PALETTE = (
     ACTION_ON, ACTION_OFF, STRIP_BG, REWARD_ZERO, REWARD_POS, REWARD_NEG, TEXT, WEDGE,
 )  # fmt: skip
 CLASS_LETTERS = ("L", "G", "H")  # LOW, GOOD, HIGH
-ACTION_LABELS = ("forward", "left", "right")
 PANEL_PX = 100  # least height of the panel below the map [px]; more to make the frame a multiple of 16
 FRAME_BLOCK_PX = 16  # frame heights are a multiple of this: video encoders' macro block
 FONT_PX = 12
@@ -164,8 +164,10 @@ class FrameRenderer:
         regions: RangeRegions,
         width_px: int = 800,
         reward_region: int | None = None,
+        n_actions: int = 3,
     ) -> None:
         self.grid = grid
+        self.n_actions = n_actions  # boxes of the "last step" row
         self.footprint_m = np.asarray(footprint_m, dtype=np.float64)
         self.laser = laser
         self.regions = regions
@@ -306,8 +308,8 @@ class FrameRenderer:
         x += text_px("state 000") + 14
         texts.append((x, top + 6, "last step:", TEXT))
         x += text_px("last step:") + 6
-        for a, label in enumerate(ACTION_LABELS):  # the action that led here, lit
-            on = a == action
+        for a in range(self.n_actions):  # the action that led here, lit
+            on, label = a == action, action_name(a)
             _clip_box(img, x, top, x + 54, top + 26, ACTION_ON if on else ACTION_OFF)
             texts.append((x + (54 - text_px(label)) / 2, top + 6, label, HEADING if on else TEXT))
             x += 58
@@ -343,7 +345,7 @@ class FrameRenderer:
         texts: list[Text] = [(6, top, head, TEXT)]
         x = 6 + text_px(head) + 10
         for a, value in enumerate(values):
-            text = f"{ACTION_LABELS[a]} {value:+.3f}"
+            text = f"{action_name(a)} {value:+.3f}"
             texts.append((x, top, text, ACTION_ON if value == best and any(values) else TEXT))
             x += text_px(text) + 16
         if not any(values):

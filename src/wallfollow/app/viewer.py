@@ -24,7 +24,7 @@ from wallfollow.errors import WallfollowError
 from wallfollow.optional import MP4_BACKEND_HINT, import_imageio, import_pygame
 from wallfollow.run.evaluate import RolloutRecorder
 from wallfollow.task.encoding import CLASS_NAMES
-from wallfollow.task.reward import ACTION_NAMES
+from wallfollow.task.reward import action_name
 
 SPEEDS = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0)  # multiples of real time
 VIDEO_SUFFIXES = (".gif", ".mp4")
@@ -36,7 +36,7 @@ class Viewer:
 
     Args:
         cfg: the policy's config.
-        q: Q table (states, 3); the policy is greedy in it, ties broken from the viewer's generator.
+        q: Q table (states, actions); the policy is greedy in it, ties broken from the viewer's generator.
         world: built-in world name or Stage world path.
         seed: seeds the start poses and the tie-breaks.
         max_s: time cap of one episode [s]; the next episode starts when one ends.
@@ -122,7 +122,7 @@ class Viewer:
         parts = [
             f"{self.env.world_name}  ep {self.episode}  t {task.sim_s:6.2f} s  {task.distance_m:6.2f} m",
             f"R1-R4 {classes}",
-            f"{ACTION_NAMES[act] if act is not None else '-':7s} r {rew if rew is not None else 0.0:+.2f}",
+            f"{action_name(act) if act is not None else '-':7s} r {rew if rew is not None else 0.0:+.2f}",
             f"x{self.speed:g}" + ("  PAUSED" if self.paused else ""),
         ]
         if self.last_end:

@@ -26,9 +26,10 @@ from wallfollow.run.evaluate import load_trajectories
 from wallfollow.run.evaluations import saved_evaluations
 from wallfollow.run.rundir import RunDir, atomic_write_bytes, load_q
 from wallfollow.sim.maps import load_map
+from wallfollow.task.reward import action_name
 
 CLASS_LETTERS = ("L", "G", "H")  # LOW, GOOD, HIGH
-ACTION_LETTERS = ("F", "<", ">")  # forward, turn left, turn right
+ACTION_LETTERS = ("F", "<", ">", "a", "b", "c", "d", "e", "f")  # forward, left, right, extra actions
 MOVING_AVERAGE_EPISODES = 10
 
 
@@ -130,8 +131,11 @@ def state_grid(values: NDArray[np.float64]) -> NDArray[np.float64]:
 def plot_value_function(
     snapshots: Sequence[tuple[int, NDArray[np.float64], NDArray[np.int64] | None]], out: Path, title: str
 ) -> Path:
-    """max_a Q(s, a) per snapshot (episode, Q (81, 3), visits or None), side by side on one colour scale."""
+    """max_a Q(s, a) per snapshot (episode, Q (81, actions), visits or None), side by side on one colour
+    scale; extra actions (``actions.extra_mps``) are lettered a, b, ..."""
     n = len(snapshots)
+    n_actions = max(q.shape[1] for _, q, _ in snapshots) if snapshots else 3
+    extra = "".join(f", {ACTION_LETTERS[a]} {action_name(a)}" for a in range(3, n_actions))
     fig = figure(3.4 * n + 1.2, 4.2)
     fig.set_layout_engine("constrained")
     vmax = max([float(np.max(np.abs(q))) for _, q, _ in snapshots] + [1e-9])
@@ -163,7 +167,7 @@ def plot_value_function(
         cb.set_label("max_a Q(s, a)")
     fig.suptitle(
         f"{title}\nL/G/H = LOW/GOOD/HIGH per region; cell letter = greedy action (F forward, < left, "
-        "> right); hatched = never visited",
+        f"> right{extra}); hatched = never visited",
         fontsize=9,
     )
     return save_png(fig, out)

@@ -34,7 +34,7 @@ from wallfollow.run.ros_msgs import LaserScan, TFMessage
 from wallfollow.sim.laser import LaserSpec
 from wallfollow.sim.robot import RobotModel
 from wallfollow.task.encoding import CLASS_NAMES, StateEncoder
-from wallfollow.task.reward import ACTION_NAMES
+from wallfollow.task.reward import action_name
 from wallfollow.task.task import action_commands
 
 FloatArray = NDArray[np.float64]
@@ -330,7 +330,7 @@ def replay_csv(replay: Replay) -> str:
     for i in range(replay.states.size):
         classes = [CLASS_NAMES[int(c)] for c in replay.classes[i]]
         row = [str(i), str(int(replay.log_ns[i])), str(int(replay.stamp_ns[i])), *classes,
-               str(int(replay.states[i])), ACTION_NAMES[int(replay.actions[i])]]  # fmt: skip
+               str(int(replay.states[i])), action_name(int(replay.actions[i]))]  # fmt: skip
         lines.append(",".join(row))
     return "\n".join(lines) + "\n"
 

@@ -5,7 +5,7 @@ episode, so Q, visit counts, the run's one Generator and the counters are the wh
 
 ====================  =========================================================================
 ``version``           format version, ``CHECKPOINT_VERSION``
-``q``, ``visits``     the live Q table and visit counts (float64 / int64, (states, 3))
+``q``, ``visits``     the live Q table and visit counts (float64 / int64, (states, actions))
 ``rng_state``         the run Generator's ``bit_generator.state`` as JSON text (uint8 bytes)
 ``episodes_done``     episodes finished; the next one is ``episodes_done + 1``
 ``stage_index``       the stage of the next episode (``len(stages)`` once finished)
@@ -133,12 +133,13 @@ def load_checkpoint(path: Path, cfg: Config, n_states: int) -> Checkpoint:
             f"checkpoint format {version}, this wallfollow reads {CHECKPOINT_VERSION}", where
         )
     q, visits = arrays.get("q"), arrays.get("visits")
-    if q is None or q.dtype != np.float64 or q.shape != (n_states, 3):
-        raise WallfollowError(f"'q' must be float64 ({n_states}, 3)", where)
+    shape = (n_states, cfg.actions.n_actions)
+    if q is None or q.dtype != np.float64 or q.shape != shape:
+        raise WallfollowError(f"'q' must be float64 {shape}", where)
     if not np.isfinite(q).all():
         raise WallfollowError("'q' has non-finite values", where)
     if visits is None or visits.dtype != np.int64 or visits.shape != q.shape or (visits < 0).any():
-        raise WallfollowError(f"'visits' must be non-negative int64 ({n_states}, 3)", where)
+        raise WallfollowError(f"'visits' must be non-negative int64 {shape}", where)
     try:
         rng_state = json.loads(bytes(arrays["rng_state"]).decode("utf-8"))
         np.random.default_rng().bit_generator.state = rng_state  # the run's kind (PCG64) accepts it

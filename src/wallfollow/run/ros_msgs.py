@@ -20,7 +20,7 @@ from rosbags.typesys.stores import ros2_jazzy as ros
 from wallfollow.sim.grid import OccupancyGrid
 from wallfollow.sim.laser import LaserSpec
 from wallfollow.task.encoding import CLASS_NAMES
-from wallfollow.task.reward import ACTION_NAMES
+from wallfollow.task.reward import action_name
 
 # The message classes, by their ROS names (ROS 2 Jazzy definitions, the same since Humble).
 Time = ros.builtin_interfaces__msg__Time
@@ -192,7 +192,7 @@ def state_message(
         "time_s": round(time_s, 9),
         "regions": [CLASS_NAMES[c] for c in classes],
         "state": state,
-        "action": None if action is None else ACTION_NAMES[action],
+        "action": None if action is None else action_name(action),
         "reward": reward,
         "end": end,
     }

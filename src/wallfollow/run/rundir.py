@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from wallfollow.config import Config
+from wallfollow.config import MAX_ACTIONS, Config
 from wallfollow.config_io import to_toml
 from wallfollow.errors import WallfollowError
 from wallfollow.run.folders import FolderLock, create_staged, fsync_dir, write_marker
@@ -152,8 +152,9 @@ def load_q(path: Path) -> tuple[NDArray[np.float64], NDArray[np.int64] | None]:
     if "q" not in arrays:
         raise WallfollowError("no array 'q' in the file", str(path))
     q, visits = arrays["q"], arrays.get("visits")
-    if q.ndim != 2 or q.shape[1] != 3 or q.shape[0] < 1 or q.dtype != np.float64:
-        raise WallfollowError(f"Q must be a float64 array (states, 3), got {q.dtype} {q.shape}", str(path))
+    if q.ndim != 2 or not 3 <= q.shape[1] <= MAX_ACTIONS or q.shape[0] < 1 or q.dtype != np.float64:
+        shape = f"(states, 3 to {MAX_ACTIONS} actions)"
+        raise WallfollowError(f"Q must be a float64 array {shape}, got {q.dtype} {q.shape}", str(path))
     if not np.isfinite(q).all():
         raise WallfollowError("Q has non-finite values", str(path))
     if visits is not None and (visits.shape != q.shape or visits.dtype.kind not in "iu"):

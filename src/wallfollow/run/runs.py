@@ -82,7 +82,7 @@ def new_jobs(
     replaces it whole, once complete). The runs are locked by this process until ``train_jobs`` ends.
     """
     chosen = [cfg.seed] if seeds is None else list(seeds)
-    check_lockstep(len(chosen), StateEncoder(cfg.encoder).n_states)
+    check_lockstep(len(chosen), StateEncoder(cfg.encoder).n_states, cfg.actions.n_actions)
     cfgs = [cfg] if seeds is None else [apply_overrides(cfg, [f"seed={seed}"]) for seed in chosen]
     metas = [run_meta.started(c, "train", chosen if seeds is not None else ()) for c in cfgs]
     if seeds is None:
@@ -211,7 +211,7 @@ class LoadedPolicy(NamedTuple):
 
 def load_policy(source: Path, config: str | Path | None = None) -> LoadedPolicy:
     """The final Q of a run directory, or a Q ``.npz``; ``config`` (default: the run's own, else
-    ``paper``) must have as many states as Q."""
+    ``paper``) must have as many states and actions as Q."""
     source = Path(source)
     if source.is_dir():
         run = RunDir(source)
@@ -225,5 +225,10 @@ def load_policy(source: Path, config: str | Path | None = None) -> LoadedPolicy:
     if q.shape[0] != n_states:
         raise WallfollowError(
             f"Q has {q.shape[0]} states but the config's encoder has {n_states}", str(q_path)
+        )
+    if q.shape[1] != cfg.actions.n_actions:
+        raise WallfollowError(
+            f"Q has {q.shape[1]} actions but the config has {cfg.actions.n_actions} (actions.extra_mps)",
+            str(q_path),
         )
     return LoadedPolicy(cfg, q, q_path)

@@ -98,9 +98,9 @@ Progress = Callable[[EpisodeLog, int], None]  # (the episode just finished, stat
 ManyProgress = Callable[[int, EpisodeLog, int], None]  # (learner, its episode just finished, its states)
 
 
-def check_lockstep(n_learners: int, n_states: int) -> None:
+def check_lockstep(n_learners: int, n_states: int, n_actions: int = 3) -> None:
     """Refuse, before anything is allocated, more learners in lockstep than the limits allow."""
-    q_bytes = n_learners * n_states * 3 * 8
+    q_bytes = n_learners * n_states * n_actions * 8
     if n_learners > MAX_LOCKSTEP_LEARNERS or q_bytes > MAX_LOCKSTEP_Q_BYTES:
         raise WallfollowError(
             f"{n_learners:,} learners of {n_states:,} states in lockstep ({q_bytes:,} bytes of Q) exceed "
@@ -155,9 +155,9 @@ def train_many(
     """
     cfg = _common(cfgs)
     n = len(cfgs)
-    check_lockstep(n, StateEncoder(cfg.encoder).n_states)
+    check_lockstep(n, StateEncoder(cfg.encoder).n_states, cfg.actions.n_actions)
     tasks = [WallFollowTasks(cfg, st.world, st.max_episode_s, n) for st in cfg.stages]  # every map first
-    agent = make_learner(cfg.agent, n, tasks[0].encoder)
+    agent = make_learner(cfg.agent, n, tasks[0].encoder, tasks[0].n_actions)
     behaviour = EpsilonGreedyBehaviour(n)
     book = _Learners(cfgs, runs, resumes, tasks, agent, behaviour, progress, stop)
     rngs, noise = book.rngs, book.noise

@@ -70,10 +70,12 @@ class Steps:
 
 
 def action_commands(cfg: Config) -> NDArray[np.float64]:
-    """(3, 2) table of (v [m/s], omega [rad/s]) for forward, turn left, turn right."""
+    """(actions, 2) table of (v [m/s], omega [rad/s]): forward, turn left, turn right, then each extra
+    action of ``actions.extra_mps`` / ``extra_degps``."""
     a = cfg.actions
     w = math.radians(a.turn_degps)
-    return np.array([[a.forward_mps, 0.0], [a.turn_mps, w], [a.turn_mps, -w]])
+    extra = [[v, math.radians(d)] for v, d in zip(a.extra_mps or (), a.extra_degps or (), strict=True)]
+    return np.array([[a.forward_mps, 0.0], [a.turn_mps, w], [a.turn_mps, -w], *extra])
 
 
 def make_world(cfg: Config, loaded: LoadedMap, n_robots: int = 1) -> World:
@@ -111,7 +113,8 @@ class WallFollowTasks:
 
     ## Action Space
     Discrete(3): 0 forward, 1 turn left, 2 turn right (turns keep a small forward speed), each held for
-    ``cycles_per_state`` control cycles (5 x 0.05 s = 0.25 s).
+    ``cycles_per_state`` control cycles (5 x 0.05 s = 0.25 s); Discrete(3 + k) with k extra actions
+    (``actions.extra_mps``, ours), 3 + i the i-th.
 
     ## Observation Space
     Discrete(3^regions), 81 for the paper: each laser region's minimum range as LOW (< 0.5 m),
@@ -147,10 +150,10 @@ class WallFollowTasks:
         self.starts = _start_sampler(
             self.map, cfg.episode.start_distance_m, cfg.episode.start_tolerance_m, world
         )
-        self.n_actions = 3
+        self.n_actions = cfg.actions.n_actions
         self.commands = self.world.prepare_commands(np.zeros((n_robots, 2))).array  # every robot's
         self._table = self.world.robot.clip(action_commands(cfg))
-        self.rewards = reward_table(cfg.reward, self.encoder)  # [state, action, was_good]
+        self.rewards = reward_table(cfg.reward, self.encoder, self.n_actions)  # [state, action, was_good]
         self.stall_reward = cfg.reward.stall
         self.cycles = cfg.episode.cycles_per_state
         self.state_s = cfg.state_s
@@ -181,7 +184,7 @@ class WallFollowTasks:
     def kernel_args(self) -> tuple[Any, ...]:
         """Everything a compiled episode loop (``run/_kernels``) needs to step these robots by the task's
         rules: the world's kernel groups (``World.kernel_args``), then the commands buffer, the action table
-        (3, 2), control cycles per state, the rules and the tracks. The arrays are the task's and the
+        (actions, 2), control cycles per state, the rules and the tracks. The arrays are the task's and the
         world's own, changed in place."""
         world = self.world.kernel_args(self.regions)
         return (*world, self.commands, self._table, self.cycles, self._rules, self._tracks)
@@ -256,7 +259,7 @@ class WallFollowTask:
         self.encoder = self.tasks.encoder
         self.regions = self.tasks.regions
         self.starts = self.tasks.starts
-        self.n_actions = 3
+        self.n_actions = self.tasks.n_actions
         self.state_s = self.tasks.state_s
         self.max_states = self.tasks.max_states
         self.lost_states = self.tasks.lost_states
