@@ -19,7 +19,7 @@ from wallfollow.errors import WallfollowError
 from wallfollow.experiments.claims import INCONCLUSIVE, NOT_MEASURED
 from wallfollow.experiments.plots import counted
 from wallfollow.experiments.stats import Interval
-from wallfollow.experiments.sweep import SweepResult, run_sweeps
+from wallfollow.experiments.sweep import ExtraWork, SweepResult, run_sweeps
 from wallfollow.experiments.sweepfile import load_sweep
 
 
@@ -81,10 +81,11 @@ def run_beyond(
     starts: int | None = None,
     cap_s: float | None = None,
     show_progress: bool = True,
+    extra: Sequence[ExtraWork] = (),
 ) -> list[tuple[Idea, SweepResult]]:
     """Run the sweeps of ``ideas`` (names in ``IDEAS``) into ``out/NAME/`` on one pool (done trials are
     skipped; a trial two sweeps share runs once, ``sweep.run_sweeps``); ``overrides`` apply to the bases,
-    and ``seeds``, ``starts``, ``cap_s`` replace the files' own."""
+    and ``seeds``, ``starts``, ``cap_s`` replace the files' own; ``extra`` work shares the pool."""
     unknown = [name for name in ideas if name not in IDEA_NAMES]
     if unknown:
         raise WallfollowError(f"--beyond: unknown idea {unknown[0]!r}; known: {', '.join(IDEA_NAMES)}")
@@ -94,7 +95,7 @@ def run_beyond(
          out / i.sweep)
         for i in chosen
     ]  # fmt: skip
-    results = run_sweeps(sweeps, jobs=jobs, show_progress=show_progress, desc="beyond")
+    results = run_sweeps(sweeps, jobs=jobs, show_progress=show_progress, desc="beyond", extra=extra)
     return list(zip(chosen, results, strict=True))
 
 

@@ -34,6 +34,7 @@ from wallfollow.errors import WallfollowError
 from wallfollow.experiments.beyond import IDEA_NAMES, beyond_section, run_beyond
 from wallfollow.experiments.reproduce_report import RULE, Configs, write_report
 from wallfollow.experiments.runner import Report, progress_bar, run_all
+from wallfollow.experiments.sweep import ExtraWork
 from wallfollow.experiments.trial import UNITS, EvalPoint, TrialSpec, run_trial
 from wallfollow.run.folders import create_staged
 
@@ -211,19 +212,19 @@ def _reproduce_into(
         everything[RULE] = configs.rule
     trials = sorted(plan_trials(out, everything, seeds, evals, jobs), key=lambda t: -t.trial.units)
     results: list[dict[str, Any]] = []  # the longest trials first, so the pool is not left with one
-    with progress_bar("reproduce", sum(t.trial.units for t in trials), UNITS, show_progress) as bar:
-        for records in run_all(config_trial, trials, jobs, report=bar, units=_units):
-            results += records
+    extra: list[str] = []
+    if beyond:  # the sweeps' trials and these on one pool
+        seeds_b = None if beyond_seeds is None else list(range(beyond_seeds))
+        ours = [ExtraWork(config_trial, t, t.trial.units, results.extend) for t in trials]
+        swept = run_beyond(out / "beyond", beyond, jobs, overrides, seeds_b, evals.starts,
+                           evals.caps_s["office"], show_progress, ours)  # fmt: skip
+        extra = beyond_section(swept, out / "beyond", out)
+    else:
+        with progress_bar("reproduce", sum(t.trial.units for t in trials), UNITS, show_progress) as bar:
+            for records in run_all(config_trial, trials, jobs, report=bar, units=_units):
+                results += records
     order = list(everything)
     results.sort(key=lambda r: (order.index(r["config"]), r["seed"]))
-    extra: list[str] = []
-    if beyond:
-        seeds_b = None if beyond_seeds is None else list(range(beyond_seeds))
-        cap_s = evals.caps_s["office"]
-        swept = run_beyond(
-            out / "beyond", beyond, jobs, overrides, seeds_b, evals.starts, cap_s, show_progress
-        )
-        extra = beyond_section(swept, out / "beyond", out)
     plans = {name: eval_plan(cfg) for name, cfg in everything.items()}
     return write_report(
         out, results, configs, plans, evals.starts, evals.caps_s, evals.seed, list(overrides), extra

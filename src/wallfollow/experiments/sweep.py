@@ -20,7 +20,7 @@ from __future__ import annotations
 import json
 import math
 import shutil
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -196,12 +196,14 @@ def run_sweeps(
     force: bool = False,
     report: bool = True,
     desc: str = "sweeps",
+    extra: Sequence[ExtraWork] = (),
 ) -> list[SweepResult]:
     """:func:`run_sweep` for several sweeps, each into its own folder, on one pool: no core waits for the
     last trial of one sweep before the next sweep begins, the longest trials start first, and a sweep's
     report is written as soon as its last trial is in. A trial that two sweeps share (the same resolved
     config, seeds and evaluation, such as a base config's own variant) runs once; the other folders get a
-    copy of its seeds' runs, with records of their own."""
+    copy of its seeds' runs, with records of their own. ``extra`` work (``reproduce``'s own trials) runs on
+    the same pool, each result handed to its ``done``."""
     locks = []
     try:
         for _sweep, out in sweeps:
@@ -222,7 +224,7 @@ def run_sweeps(
         for k in range(len(sweeps)):
             if not missing[k]:
                 finish(k)
-        for i, records in _run_once_each(specs, backend, jobs, show_progress, desc):
+        for i, records in _run_once_each(specs, extra, backend, jobs, show_progress, desc):
             k = owner[i]
             new[k] += records
             missing[k] -= 1
@@ -234,25 +236,48 @@ def run_sweeps(
             release_claim(lock)
 
 
+@dataclass(frozen=True)
+class ExtraWork:
+    """Work of another kind run on a sweep's pool: ``work(item, report)`` (a top-level function, so that it
+    pickles), ``units`` of progress, and ``done(result)`` called in this process when it is in."""
+
+    work: Callable[[Any, Report | None], Any]
+    item: Any
+    units: int
+    done: Callable[[Any], None]
+
+
 def _run_once_each(
-    specs: Sequence[SweepTrial], backend: str, jobs: int | None, show_progress: bool, desc: str
+    specs: Sequence[SweepTrial],
+    extra: Sequence[ExtraWork],
+    backend: str,
+    jobs: int | None,
+    show_progress: bool,
+    desc: str,
 ) -> Iterator[tuple[int, list[dict[str, Any]]]]:
     """(index in ``specs``, records) of every trial as it finishes: each distinct trial run, the longest
-    first, and each repeat of one given copies of its runs (:func:`_copy_trial`) as soon as it is done."""
+    first (among the ``extra`` work too, whose results go to their ``done``), and each repeat of one given
+    copies of its runs (:func:`_copy_trial`) as soon as it is done."""
     runs: dict[tuple[Any, ...], int] = {}  # a trial's key -> the index of the spec that runs it
     repeats: dict[int, list[int]] = {}
     for i, spec in enumerate(specs):
         first = runs.setdefault(_trial_key(spec), i)
         if first != i:
             repeats.setdefault(first, []).append(i)
-    order = sorted(runs.values(), key=lambda i: -specs[i].trial.units)
-    total = sum(specs[i].trial.units for i in order)
-    numbered = [(i, specs[i]) for i in order]
-    with progress_bar(desc, total, UNITS, show_progress) as bar:
-        for i, records in run_all(_numbered, numbered, jobs, backend, bar, _job_units, show_progress):
-            yield i, records
+    jobs_list: list[tuple[int, Any, Any]] = [(i, sweep_trial, specs[i]) for i in runs.values()]
+    jobs_list += [(-1 - j, x.work, x.item) for j, x in enumerate(extra)]  # negative: extra work
+    units = {i: specs[i].trial.units for i in runs.values()} | {-1 - j: x.units for j, x in enumerate(extra)}
+    jobs_list.sort(key=lambda job: -units[job[0]])
+    with progress_bar(desc, sum(units.values()), UNITS, show_progress) as bar:
+        for i, result in run_all(
+            _numbered, jobs_list, jobs, backend, bar, lambda j: units[j[0]], show_progress
+        ):
+            if i < 0:
+                extra[-1 - i].done(result)
+                continue
+            yield i, result
             for j in repeats.get(i, []):
-                yield j, _copy_trial(specs[i], specs[j], records)
+                yield j, _copy_trial(specs[i], specs[j], result)
 
 
 def _result(
@@ -264,14 +289,10 @@ def _result(
     return SweepResult(sweep, ordered, aggregate(sweep, ordered), trained=trained, skipped=len(done))
 
 
-def _numbered(job: tuple[int, SweepTrial], report: Report | None = None) -> tuple[int, list[dict[str, Any]]]:
-    """:func:`sweep_trial` of ``job = (number, trial)``, the number returned with the records."""
-    return job[0], sweep_trial(job[1], report)
-
-
-def _job_units(job: tuple[int, SweepTrial]) -> int:
-    """A trial's progress units (what a Ray task reports when it finishes)."""
-    return job[1].trial.units
+def _numbered(job: tuple[int, Any, Any], report: Report | None = None) -> tuple[int, Any]:
+    """``work(item, report)`` of ``job = (number, work, item)``, the number returned with the result."""
+    number, work, item = job
+    return number, work(item, report)
 
 
 def _trial_key(spec: SweepTrial) -> tuple[Any, ...]:
