@@ -112,3 +112,17 @@ def cells_overlapped(polygon: FloatArray) -> dict[tuple[int, int], float]:
         for i in range(lo[0], hi[0] + 1)
         for j in range(lo[1], hi[1] + 1)
     }
+
+
+def sonar_readings(
+    grid: OccupancyGrid, pose: FloatArray, transducers: FloatArray, min_range_m: float, max_range_m: float
+) -> FloatArray:
+    """Readings [m] of sonar transducers (K, 3) of (x [m], y [m], yaw [rad]) in the robot frame at ``pose``:
+    one ray each from the transducer's own position along its heading, ``max(min(hit, max), min)``."""
+    x, y, th = (float(v) for v in pose)
+    c, s = math.cos(th), math.sin(th)
+    out = np.empty(transducers.shape[0])
+    for k, (tx, ty, yaw) in enumerate(transducers):
+        hit = ray_range(grid, x + tx * c - ty * s, y + tx * s + ty * c, th + yaw, max_range_m)
+        out[k] = max(hit, min_range_m)
+    return out

@@ -20,9 +20,11 @@ from wallfollow.sim.maps import (
     MAX_RESOLUTION_M,
     resolve_world,
 )
+from wallfollow.sim.sonar import P3DX_SONAR_MAX_RANGE_M, P3DX_SONAR_MIN_RANGE_M, P3DX_SONAR_POSES
 
 BUILTIN_CONFIGS = ("paper", "robust", "generalist")
 MAX_SEEDS = 100_000  # seeds one spec may name (a lockstep run takes at most 10,000 of them)
+SONAR_NEAR_M = 0.4  # [m] the sonar region's default near threshold: ~0.3 m beyond the body's right side
 
 
 @dataclass(frozen=True)
@@ -54,6 +56,16 @@ class EncoderConfig:
     reward_region: int = 4  # 1-based, as the paper numbers them; the region kept at distance_m
     distance_m: float = 0.75  # delta_w
     tolerance_m: float = 0.25  # epsilon_w: GOOD is [delta_w - epsilon_w, delta_w + epsilon_w]
+    # Ours, not the paper's (issue 15): transducers of the Pioneer 3DX's sonar ring (Stage's p3dx_sonar
+    # order, 0-15; 6 is the front one at -50 deg, 7 at -90 deg) read as one more region, NEAR when any
+    # reads below sonar_near_m, else CLEAR: twice the states. None: no sonar, the paper's states.
+    sonar: tuple[int, ...] | None = None
+    sonar_near_m: float | None = None  # [m] from the transducer; None: SONAR_NEAR_M with a sonar
+
+    @property
+    def sonar_near(self) -> float:
+        """The sonar region's near threshold [m]."""
+        return SONAR_NEAR_M if self.sonar_near_m is None else self.sonar_near_m
 
 
 @dataclass(frozen=True)
@@ -295,11 +307,29 @@ def _validate_encoder(enc: EncoderConfig) -> None:
         f"must be a region number 1..{len(b) - 1}, got {enc.reward_region}",
     )
     _range(enc.distance_m, 0, MAX_LASER_RANGE_M, "encoder.distance_m", open_lo=True, unit=" m")
+    _validate_sonar(enc)
     _check(
         0 < enc.tolerance_m < enc.distance_m,
         "encoder.tolerance_m",
         f"must be in (0, distance_m = {enc.distance_m:g}) (else GOOD or LOW never occurs), "
         f"got {enc.tolerance_m:g}",
+    )
+
+
+def _validate_sonar(enc: EncoderConfig) -> None:
+    if enc.sonar is None:
+        _check(enc.sonar_near_m is None, "encoder.sonar_near_m", "set encoder.sonar too (which transducers)")
+        return
+    n = len(P3DX_SONAR_POSES)
+    t = list(enc.sonar)
+    _check(len(t) >= 1, "encoder.sonar", "name at least one transducer (0-15), or leave it out for none")
+    _check(all(0 <= i < n for i in t), "encoder.sonar", f"transducers are 0-{n - 1} (p3dx_sonar), got {t}")
+    _check(len(set(t)) == len(t), "encoder.sonar", f"transducers must be distinct, got {t}")
+    lo, hi = P3DX_SONAR_MIN_RANGE_M, P3DX_SONAR_MAX_RANGE_M
+    _check(
+        lo < enc.sonar_near < hi or enc.sonar_near == hi,
+        "encoder.sonar_near_m",
+        f"must be in ({lo:g}, {hi:g}] m, the sonar's range, got {enc.sonar_near:g}",
     )
 
 
@@ -326,6 +356,11 @@ def _validate_body(cfg: Config) -> None:
         f"most {MAX_LASER_RANGE_M:g} m, got {lz.max_range_m:g}",
     )
     _check(lz.noise_std_m >= 0, "laser.noise_std_m", "must be >= 0")
+    _check(
+        lz.noise_std_m == 0 or cfg.encoder.sonar is None,
+        "encoder.sonar",
+        "the sonar region needs a noise-free laser (laser.noise_std_m = 0): both come from the fast path",
+    )
 
 
 def _check_resolution(resolution_m: float | None, key: str) -> None:

@@ -38,7 +38,10 @@ def rule_action(r1: int, r2: int, r3: int, r4: int) -> int:
 
 
 def rule_table(encoder: StateEncoder, n_actions: int = 3) -> FloatArray:
-    """(states, actions): 1 for the rule's action in each state, 0 elsewhere, so greedy in it is the rule."""
+    """(states, actions): 1 for the rule's action in each state, 0 elsewhere, so greedy in it is the rule.
+
+    The rule reads the laser regions alone: with a sonar region (``encoder.sonar``) it ignores it, the
+    same action whether the sonar reads near or clear, so it drives as it does without one."""
     if encoder.n_regions != 4 or encoder.reward_region != 3:
         raise ValueError("the hand-written rule needs the paper's four regions with R4 as the reward region")
     table: FloatArray = np.zeros((encoder.n_states, n_actions))

@@ -117,6 +117,8 @@ class Viewer:
         """One status line: time, state, last action and reward, speed."""
         task = self.env.task
         classes = " ".join(CLASS_NAMES[c][0] for c in task.encoder.decode(self.state))
+        if task.encoder.sonar is not None:
+            classes += "  sonar " + ("NEAR" if task.encoder.sonar_near(self.state) else "clear")
         act = self.env._last_action
         rew = self.env._last_reward
         parts = [

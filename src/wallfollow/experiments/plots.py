@@ -3,7 +3,8 @@
 * :func:`plot_trajectories` - greedy trajectories over the map, start and end marked, stalls marked
   (Figs. 2, 4, 5, 6).
 * :func:`plot_value_function` - max_a Q(s, a) of all 81 states as a 9 x 9 grid per snapshot, rows
-  (R1, R2) and columns (R3, R4), the greedy action written in each cell, unvisited states hatched (Fig. 3).
+  (R1, R2) and columns (R3, R4), the greedy action written in each cell, unvisited states hatched (Fig. 3);
+  with a sonar region 9 x 18, the sonar's near half on the right.
 * :func:`plot_learning_curves` - per-episode length and return against episode, stages marked, mean and
   95% band across seeds (``stats.mean_band``: an episode's length never below 0 s).
 """
@@ -21,6 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from wallfollow.errors import WallfollowError
 from wallfollow.experiments.stats import bounds_of, mean_band
 from wallfollow.run.evaluate import load_trajectories
 from wallfollow.run.evaluations import saved_evaluations
@@ -122,8 +124,12 @@ def trajectories_figure(
 
 def state_grid(values: NDArray[np.float64]) -> NDArray[np.float64]:
     """Per-state values (81,) as a 9 x 9 grid: row = R1 + 3 R2, column = R3 + 3 R4 (state = R1 + 3 R2 +
-    9 R3 + 27 R4, so the row is ``s % 9`` and the column ``s // 9``)."""
-    out: NDArray[np.float64] = np.asarray(values, dtype=np.float64).reshape(9, 9).T
+    9 R3 + 27 R4, so the row is ``s % 9`` and the column ``s // 9``); with a sonar region (162,) a 9 x 18
+    grid, the columns 9-17 those of the sonar reading near (state + 81)."""
+    v = np.asarray(values, dtype=np.float64)
+    if v.size % 81:
+        raise WallfollowError(f"a value-function grid needs 81 or 162 states, got {v.size}")
+    out: NDArray[np.float64] = v.reshape(v.size // 9, 9).T
     return out
 
 
@@ -132,10 +138,12 @@ def plot_value_function(
 ) -> Path:
     """max_a Q(s, a) per snapshot (episode, Q (81, 3), visits or None), side by side on one colour scale."""
     n = len(snapshots)
-    fig = figure(3.4 * n + 1.2, 4.2)
+    halves = snapshots[0][1].shape[0] // 81 if snapshots else 1  # 2 with a sonar region
+    fig = figure(3.4 * halves * n + 1.2, 4.2)
     fig.set_layout_engine("constrained")
     vmax = max([float(np.max(np.abs(q))) for _, q, _ in snapshots] + [1e-9])
     labels = [f"{CLASS_LETTERS[i % 3]}{CLASS_LETTERS[i // 3]}" for i in range(9)]  # R1 R2 / R3 R4
+    columns = labels + [f"{x}n" for x in labels] if halves == 2 else labels  # n: the sonar reads near
     image = None
     axes = fig.subplots(1, n, squeeze=False)[0]
     for ax, (episode, q, visits) in zip(axes, snapshots, strict=True):
@@ -146,18 +154,19 @@ def plot_value_function(
         greedy = state_grid(np.argmax(q, axis=1).astype(np.float64)).astype(int)
         image = ax.imshow(v, cmap="RdBu", vmin=-vmax, vmax=vmax, origin="upper")
         for r in range(9):
-            for c in range(9):
+            for c in range(v.shape[1]):
                 if unvisited[r, c]:
                     ax.add_patch(_hatch(c, r))
                 else:
                     colour = "white" if abs(v[r, c]) > 0.6 * vmax else "black"
                     ax.text(c, r, ACTION_LETTERS[greedy[r, c]], ha="center", va="center", fontsize=7,
                             color=colour)  # fmt: skip
-        ax.set_xticks(range(9), labels, fontsize=7)
+        ax.set_xticks(range(v.shape[1]), columns, fontsize=7)
         ax.set_yticks(range(9), labels, fontsize=7)
-        ax.set_xlabel("R3 R4 (R4 = wall side)", fontsize=8)
+        sonar = "; ...n: sonar near" if halves == 2 else ""
+        ax.set_xlabel(f"R3 R4 (R4 = wall side){sonar}", fontsize=8)
         ax.set_ylabel("R1 R2 (front right, ahead)", fontsize=8)
-        ax.set_title(f"episode {episode}: {int((~unvisited).sum())}/81 visited", fontsize=9)
+        ax.set_title(f"episode {episode}: {int((~unvisited).sum())}/{v.size} visited", fontsize=9)
     if image is not None:
         cb = fig.colorbar(image, ax=list(axes), shrink=0.9)
         cb.set_label("max_a Q(s, a)")

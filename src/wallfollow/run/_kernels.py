@@ -154,7 +154,8 @@ def _step(
     task: tuple[Any, ...], n: int, a: int, noise: np.ndarray | None, scratch: tuple[Any, ...]
 ) -> tuple[int, float, int]:
     """Robot n holds action a for the state's cycles, senses (the fast path, or a full scan plus the noise
-    row ``noise``) and goes through the task's rules: (next state, reward, end code)."""
+    row ``noise``; the sonar group ``task[13]`` is None without a sonar, which needs a noise-free laser)
+    and goes through the task's rules: (next state, reward, end code)."""
     free_map, body, beams, sensing, poses, stalled, classes, cycle_s, commands, table, cycles = task[:11]
     free, free_body, res, ox, oy = free_map  # the laser's layer and the body's, on one frame
     footprint, radius_m, substep_m, collide = body
@@ -166,8 +167,8 @@ def _step(
         one[0] = n
         sim_kernels.step_and_classify(
             free_body, free, res, ox, oy, poses, commands, cycle_s, cycles, footprint, radius_m, substep_m,
-            collide, mount, beam_cos, beam_sin, region_of_beam, max_range_m, low_m, high_m, one, stalled,
-            classes,
+            collide, mount, beam_cos, beam_sin, region_of_beam, max_range_m, low_m, high_m, task[13], one,
+            stalled, classes,
         )  # fmt: skip
     else:
         row = slice(n, n + 1)

@@ -288,6 +288,10 @@ def replay_bag(
     """Every LaserScan on ``topic`` of ``bag`` resampled onto ``cfg``'s regions, its state and the greedy
     action in ``q`` (ties broken from a Generator seeded with ``seed``)."""
     encoder = StateEncoder(cfg.encoder)
+    if encoder.sonar is not None:
+        raise WallfollowError(
+            "a bag holds laser scans and no sonar: replay it with a config without one", "encoder.sonar"
+        )
     if q.shape[0] != encoder.n_states:
         raise WallfollowError(f"Q has {q.shape[0]} states but the config's encoder has {encoder.n_states}")
     with open_bag(bag) as reader:

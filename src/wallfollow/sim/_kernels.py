@@ -14,12 +14,14 @@ exact distance to the boundary of the first obstacle cell on the ray.
 The fast state path (:func:`step_and_classify`) and the full scan (:func:`scan`) call the same
 :func:`_trace` for the same beam; a beam's cut-off only decides when tracing stops, never which cells are
 visited, so a hit within the cut-off has bit-identical distance in both. That is why the fast path equals
-discretising the full scan exactly.
+discretising the full scan exactly. The sonar's rays (:func:`_sonar_class`, :func:`sonar_scan`) are traced
+by the same :func:`_trace`, so the same holds for them.
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -238,20 +240,93 @@ def _classify_one(
 def classify(
     free: np.ndarray, res: float, origin_x: float, origin_y: float,
     poses: np.ndarray, mount: np.ndarray, beam_cos: np.ndarray, beam_sin: np.ndarray,
-    region_of_beam: np.ndarray, max_range_m: float, low_m: float, high_m: float, robots: np.ndarray,
-    out: np.ndarray,
+    region_of_beam: np.ndarray, max_range_m: float, low_m: float, high_m: float, sonar: Any,
+    robots: np.ndarray, out: np.ndarray,
 ) -> None:  # fmt: skip
     """Fast state path: ``out[n, r]`` = range class of region r's minimum beam range for each robot n
-    in ``robots`` (indices into ``poses``; the other rows of ``out`` are left alone)."""
+    in ``robots`` (indices into ``poses``; the other rows of ``out`` are left alone); with ``sonar`` (the
+    group of :func:`_sonar_class`; None: no sonar, and no code for it is compiled) its class is the last
+    column."""
     region_min = np.empty(out.shape[1])
     for j in range(robots.shape[0]):
         n = robots[j]
-        _classify_one(
-            free, res, origin_x, origin_y,
-            poses[n, 0], poses[n, 1], poses[n, 2],
-            mount, beam_cos, beam_sin,
-            region_of_beam, max_range_m, low_m, high_m, region_min, out[n],
+        _sense_one(
+            free, res, origin_x, origin_y, poses[n, 0], poses[n, 1], poses[n, 2], mount, beam_cos, beam_sin,
+            region_of_beam, max_range_m, low_m, high_m, sonar, region_min, out[n],
         )  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def _sonar_class(
+    free: np.ndarray, res: float, origin_x: float, origin_y: float, x: float, y: float, theta: float,
+    sonar: Any,
+) -> int:  # fmt: skip
+    """1 (near) if any transducer of ``sonar`` reads below near_m at pose (x, y, theta), else 0 (clear).
+
+    ``sonar`` = (origins (K, 2) [m] and cos, sin (K,) of the headings, in the robot frame; min range,
+    max range, near_m [m]). Each transducer is one ray (Stage's ranger of one sample), its reading
+    ``max(min(hit, max range), min range)``; a ray is traced only as far as near_m (a hair further, so that
+    rounding of cells to metres decides as the full reading would), by the laser's own :func:`_trace`.
+    """
+    origins, sonar_cos, sonar_sin, min_range_m, max_range_m, near_m = sonar
+    ct = math.cos(theta)
+    st = math.sin(theta)
+    bound_cells = near_m / res * (1.0 + 1e-9)
+    for k in range(origins.shape[0]):
+        gx = (x + origins[k, 0] * ct - origins[k, 1] * st - origin_x) / res
+        gy = (y + origins[k, 0] * st + origins[k, 1] * ct - origin_y) / res
+        t0 = _free_start(free, gx, gy)
+        if t0 > bound_cells:  # the free disc around the transducer reaches past the bound: no hit
+            continue
+        c = sonar_cos[k] * ct - sonar_sin[k] * st
+        s = sonar_sin[k] * ct + sonar_cos[k] * st
+        t = _trace(free, res, gx, gy, c, s, bound_cells, t0)
+        if t < _INF and max(min(t * res, max_range_m), min_range_m) < near_m:
+            return 1
+    return 0
+
+
+@njit(cache=True)
+def sonar_scan(
+    free: np.ndarray, res: float, origin_x: float, origin_y: float, poses: np.ndarray, sonar: Any,
+    out: np.ndarray,
+) -> None:  # fmt: skip
+    """Full sonar readings: ``out[n, k]`` [m] of transducer k at robot pose ``poses[n]`` (see
+    :func:`_sonar_class` for ``sonar`` and the reading)."""
+    origins, sonar_cos, sonar_sin, min_range_m, max_range_m, _ = sonar
+    t_max = max_range_m / res
+    for n in range(poses.shape[0]):
+        ct = math.cos(poses[n, 2])
+        st = math.sin(poses[n, 2])
+        for k in range(origins.shape[0]):
+            gx = (poses[n, 0] + origins[k, 0] * ct - origins[k, 1] * st - origin_x) / res
+            gy = (poses[n, 1] + origins[k, 0] * st + origins[k, 1] * ct - origin_y) / res
+            c = sonar_cos[k] * ct - sonar_sin[k] * st
+            s = sonar_sin[k] * ct + sonar_cos[k] * st
+            t = _trace(free, res, gx, gy, c, s, t_max, _free_start(free, gx, gy))
+            out[n, k] = max(min(t * res, max_range_m), min_range_m)
+
+
+@njit(cache=True, inline="always")
+def _sense_one(
+    free: np.ndarray, res: float, origin_x: float, origin_y: float, x: float, y: float, theta: float,
+    mount: np.ndarray, beam_cos: np.ndarray, beam_sin: np.ndarray, region_of_beam: np.ndarray,
+    max_range_m: float, low_m: float, high_m: float, sonar: Any, region_min: np.ndarray, out_row: np.ndarray,
+) -> None:  # fmt: skip
+    """One robot's classes: the laser regions', then (with ``sonar``, not None) the sonar's in the last
+    column. ``sonar is None`` is decided when numba compiles: without sonar the code is the laser's alone."""
+    if sonar is None:
+        _classify_one(
+            free, res, origin_x, origin_y, x, y, theta, mount, beam_cos, beam_sin,
+            region_of_beam, max_range_m, low_m, high_m, region_min, out_row,
+        )  # fmt: skip
+    else:
+        n_laser = out_row.shape[0] - 1
+        _classify_one(
+            free, res, origin_x, origin_y, x, y, theta, mount, beam_cos, beam_sin,
+            region_of_beam, max_range_m, low_m, high_m, region_min, out_row[:n_laser],
+        )  # fmt: skip
+        out_row[n_laser] = _sonar_class(free, res, origin_x, origin_y, x, y, theta, sonar)
 
 
 @njit(cache=True, inline="always")
@@ -478,11 +553,12 @@ def step_and_classify(
     poses: np.ndarray, commands: np.ndarray, dt_s: float, cycles: int, footprint: np.ndarray,
     radius_m: float, max_substep_m: float, collide: bool,
     mount: np.ndarray, beam_cos: np.ndarray, beam_sin: np.ndarray,
-    region_of_beam: np.ndarray, max_range_m: float, low_m: float, high_m: float, robots: np.ndarray,
-    stalled: np.ndarray, classes: np.ndarray,
+    region_of_beam: np.ndarray, max_range_m: float, low_m: float, high_m: float, sonar: Any,
+    robots: np.ndarray, stalled: np.ndarray, classes: np.ndarray,
 ) -> None:  # fmt: skip
     """One learning step for the robots at ``robots``: move ``cycles`` cycles in the body layer
-    ``free_body``, then the fast state path in the laser layer ``free`` (one frame); others stay put."""
+    ``free_body``, then the fast state path in the laser layer ``free`` (one frame), the sonar's class in
+    the last column of ``classes`` with ``sonar`` (as :func:`classify`); others stay put."""
     region_min = np.empty(classes.shape[1])
     for j in range(robots.shape[0]):
         n = robots[j]
@@ -491,9 +567,7 @@ def step_and_classify(
             poses[n], commands[n, 0], commands[n, 1], dt_s, cycles, footprint, radius_m, max_substep_m,
             collide,
         )  # fmt: skip
-        _classify_one(
-            free, res, origin_x, origin_y,
-            poses[n, 0], poses[n, 1], poses[n, 2],
-            mount, beam_cos, beam_sin,
-            region_of_beam, max_range_m, low_m, high_m, region_min, classes[n],
+        _sense_one(
+            free, res, origin_x, origin_y, poses[n, 0], poses[n, 1], poses[n, 2], mount, beam_cos, beam_sin,
+            region_of_beam, max_range_m, low_m, high_m, sonar, region_min, classes[n],
         )  # fmt: skip

@@ -13,6 +13,7 @@ from wallfollow.sim import _kernels
 from wallfollow.sim.grid import OccupancyGrid
 from wallfollow.sim.laser import LaserSpec, RangeRegions
 from wallfollow.sim.robot import RobotModel
+from wallfollow.sim.sonar import SonarRegion
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -44,6 +45,9 @@ class World:
         cycle_s: control cycle [s].
         body_grid: what the robot's body collides with, on the frame of ``grid`` (None: ``grid``); a
             table's top may be above the laser, its legs in the way of the body.
+        sonar: transducers of the Pioneer's sonar ring read as one more region (near / clear), the last
+            column of the classes (None: none; the fast path then runs the laser's code alone). The
+            sonar sees the laser's layer. It needs a noise-free laser (its class comes from the fast path).
     """
 
     def __init__(
@@ -55,6 +59,7 @@ class World:
         collisions: bool = True,
         cycle_s: float = CYCLE_S,
         body_grid: OccupancyGrid | None = None,
+        sonar: SonarRegion | None = None,
     ) -> None:
         if n_robots < 1:
             raise WallfollowError(f"a world needs at least one robot, got {n_robots}")
@@ -68,6 +73,12 @@ class World:
         self.body_grid = body
         self.robot = robot or RobotModel()
         self.laser = laser or LaserSpec()
+        if sonar is not None and self.laser.noise_std_m > 0:
+            raise WallfollowError(
+                "a sonar region needs a noise-free laser (its class comes from the fast path)"
+            )
+        self.sonar = sonar
+        self._sonar = None if sonar is None else sonar.kernel_args()
         self.collisions = collisions
         self.cycle_s = float(cycle_s)
         self.max_substep_m = grid.resolution_m / 2.0  # no footprint point moves more than this per sub-step
@@ -224,7 +235,29 @@ class World:
             if missing:
                 raise WallfollowError(f"laser regions {[m + 1 for m in missing]} contain no beam")
             self._regions, self._region_of_beam = regions, rob
-            self._classes = np.empty((self.n_robots, regions.n_regions), dtype=np.int8)
+            self._classes = np.empty((self.n_robots, self.n_classes(regions)), dtype=np.int8)
+
+    def n_classes(self, regions: RangeRegions) -> int:
+        """Columns of the classes: the laser's regions, and the sonar's last if there is one."""
+        return regions.n_regions + (0 if self.sonar is None else 1)
+
+    @property
+    def sonar_args(self) -> tuple[Any, ...] | None:
+        """The kernels' sonar group (``SonarRegion.kernel_args``), None without a sonar."""
+        return self._sonar
+
+    def sonar_scan(self, poses: FloatArray | None = None) -> FloatArray:
+        """Full readings [m] (k, transducers) of the sonar region's transducers at poses (k, 3), or at the
+        robots' poses; the robots stay put."""
+        if self._sonar is None:
+            raise WallfollowError("this world has no sonar")
+        arr = self._poses if poses is None else np.asarray(poses, dtype=np.float64).reshape(-1, 3)
+        arr = np.ascontiguousarray(arr)
+        if not np.isfinite(arr).all():
+            raise WallfollowError("sonar poses must be finite")
+        out = np.empty((arr.shape[0], self._sonar[0].shape[0]))
+        _kernels.sonar_scan(*self._map, arr, self._sonar, out)
+        return out
 
     def _robots(self, robots: IndexArray | None) -> IndexArray:
         if robots is None:
@@ -237,7 +270,8 @@ class World:
         return idx
 
     def classify(self, regions: RangeRegions, robots: IndexArray | None = None) -> ClassArray:
-        """Range class of each region's minimum range (N, regions), by the fast path (noise-free laser).
+        """Range class of each region's minimum range (N, regions), by the fast path (noise-free laser),
+        and the sonar's class (0 clear, 1 near) as a last column if the world has a sonar.
 
         With ``robots`` (indices), only their rows are computed; the other rows are 0.
         """
@@ -246,11 +280,11 @@ class World:
             raise WallfollowError(
                 "the fast state path needs a noise-free laser; use scan() and classify_ranges"
             )
-        out = np.zeros((self.n_robots, regions.n_regions), dtype=np.int8)
+        out = np.zeros((self.n_robots, self.n_classes(regions)), dtype=np.int8)
         low, high = regions.low_m, regions.high_m
         _kernels.classify(
             *self._map, self._poses, *self._beams, self._region_of_beam, self._max_range_m, low, high,
-            self._robots(robots), out,
+            self._sonar, self._robots(robots), out,
         )  # fmt: skip
         return out
 
@@ -281,7 +315,7 @@ class World:
         _kernels.step_and_classify(
             self._body_map[0], *self._map, self._poses, cmd, self.cycle_s, int(cycles), *self._body,
             *self._beams, self._region_of_beam, self._max_range_m, regions.low_m, regions.high_m,
-            self._robots(robots), self._stalled, classes,
+            self._sonar, self._robots(robots), self._stalled, classes,
         )  # fmt: skip
         if copy:
             return self._stalled.copy(), classes.copy()

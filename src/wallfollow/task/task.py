@@ -77,7 +77,7 @@ def action_commands(cfg: Config) -> NDArray[np.float64]:
 
 
 def make_world(cfg: Config, loaded: LoadedMap, n_robots: int = 1) -> World:
-    """The simulated world for a config: Pioneer 3DX with the configured limits and laser."""
+    """The simulated world for a config: Pioneer 3DX with the configured limits, laser and sonar region."""
     lz = cfg.laser
     laser = LaserSpec(
         lz.fov_deg, lz.beams, lz.max_range_m, lz.mount_x_m, lz.mount_y_m, lz.mount_yaw_deg, lz.noise_std_m
@@ -93,6 +93,7 @@ def make_world(cfg: Config, loaded: LoadedMap, n_robots: int = 1) -> World:
         loaded.collisions,
         cfg.episode.cycle_s,
         body_grid=loaded.body_grid,
+        sonar=StateEncoder(cfg.encoder).sonar,
     )
 
 
@@ -115,7 +116,8 @@ class WallFollowTasks:
 
     ## Observation Space
     Discrete(3^regions), 81 for the paper: each laser region's minimum range as LOW (< 0.5 m),
-    GOOD (0.5-1.0 m) or HIGH (> 1.0 m), ``s = sum_i class_i 3^i``.
+    GOOD (0.5-1.0 m) or HIGH (> 1.0 m), ``s = sum_i class_i 3^i``; twice that with ``encoder.sonar``, the
+    sonar region's near (1) or clear (0) the highest digit, of weight 3^regions.
 
     ## Rewards
     Eq. 3 of the paper (see ``reward.py``): -10 stall, -1 any LOW, +2 reward region GOOD and forward,
@@ -164,7 +166,7 @@ class WallFollowTasks:
         self.high_run = np.zeros(n_robots, dtype=np.int64)  # HIGH readings in a row, counted per step
         self._xy = np.zeros((n_robots, 2))
         self._poses = self.world.poses_view
-        self._powers = 3 ** np.arange(self.encoder.n_regions, dtype=np.int64)
+        self._powers = self.encoder.powers
         self._noisy_classes = np.zeros((n_robots, self.encoder.n_regions), dtype=np.int8)
         # The rules' constants and each robot's episode so far, as the compiled rules take them.
         self._rules = (
@@ -181,10 +183,11 @@ class WallFollowTasks:
     def kernel_args(self) -> tuple[Any, ...]:
         """Everything a compiled episode loop (``run/_kernels``) needs to step these robots by the task's
         rules: the world's kernel groups (``World.kernel_args``), then the commands buffer, the action table
-        (3, 2), control cycles per state, the rules and the tracks. The arrays are the task's and the
-        world's own, changed in place."""
+        (3, 2), control cycles per state, the rules, the tracks and the sonar group (None: no sonar). The
+        arrays are the task's and the world's own, changed in place."""
         world = self.world.kernel_args(self.regions)
-        return (*world, self.commands, self._table, self.cycles, self._rules, self._tracks)
+        sonar = self.world.sonar_args
+        return (*world, self.commands, self._table, self.cycles, self._rules, self._tracks, sonar)
 
     def _sense(self, robots: IndexArray, rngs: Sequence[np.random.Generator]) -> NDArray[np.int64]:
         if self._noisy:
