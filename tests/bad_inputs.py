@@ -320,6 +320,28 @@ CASES = [
     Case("laser range at the band's edge", _train("laser.max_range_m=1.0"), "laser.max_range_m"),
     Case("tolerance 0", _train("encoder.tolerance_m=0"), "encoder.tolerance_m: must be in (0, distance_m"),
     Case("tolerance = distance", _train("encoder.tolerance_m=0.75"), "encoder.tolerance_m"),
+    Case("sonar transducer 16", _train("encoder.sonar=[6, 16]"), "encoder.sonar: transducers are 0-15"),
+    Case(
+        "sonar transducer twice",
+        _train("encoder.sonar=[6, 6]"),
+        "encoder.sonar: transducers must be distinct",
+    ),
+    Case("sonar of no transducer", _train("encoder.sonar=[]"), "encoder.sonar: name at least one"),
+    Case(
+        "sonar near below its range",
+        _train("encoder.sonar=[6]", "encoder.sonar_near_m=0.05"),
+        "encoder.sonar_near_m",
+    ),
+    Case(
+        "sonar near without a sonar",
+        _train("encoder.sonar_near_m=0.3"),
+        "encoder.sonar_near_m: set encoder.sonar",
+    ),
+    Case(
+        "sonar with a noisy laser",
+        _train("encoder.sonar=[6]", "laser.noise_std_m=0.01"),
+        "encoder.sonar: the sonar",
+    ),
     Case(
         "forward faster than the robot", _train("actions.forward_mps=100"), "actions.forward_mps: must be in"
     ),

@@ -4,19 +4,27 @@ readings, the encoder's extra digit, the config's keys, and training with it."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
+from gymnasium.spaces import Discrete
 
 from tests import naive
 from tests.conftest import random_grid
+from wallfollow.agent.hand_written import rule_table
+from wallfollow.app.env import WallFollowEnv
 from wallfollow.config_io import apply_overrides, load_config
 from wallfollow.errors import WallfollowError
+from wallfollow.experiments.plots import plot_value_function
+from wallfollow.run import runs
+from wallfollow.run.evaluate import evaluate_many
 from wallfollow.sim.grid import OccupancyGrid
 from wallfollow.sim.laser import LaserSpec, RangeRegions
 from wallfollow.sim.sonar import P3DX_SONAR_POSES, SonarRegion
 from wallfollow.sim.world import World
 from wallfollow.task.encoding import StateEncoder
+from wallfollow.task.reward import reward_table
 
 PAPER_REGIONS = RangeRegions((-45.0, -15.0, 15.0, 75.0, 135.0), 0.5, 1.0)
 
@@ -121,3 +129,47 @@ def test_encoder_adds_a_binary_digit_above_the_laser_states() -> None:
     assert enc.label(int(s[1])).endswith("R4=GOOD S=NEAR")
     assert np.array_equal(enc.reward_classes, np.tile(plain.reward_classes, 2))
     assert math.isclose(cfg.encoder.sonar_near, 0.4)
+
+
+def test_reward_is_the_papers_on_the_laser_regions() -> None:
+    cfg = apply_overrides(load_config("robust"), ["encoder.sonar=[6, 7]"])
+    table = reward_table(cfg.reward, StateEncoder(cfg.encoder))
+    plain = reward_table(cfg.reward, StateEncoder(load_config("robust").encoder))
+    assert np.array_equal(table, np.concatenate([plain, plain]))  # near or clear: the same reward
+
+
+def test_hand_written_rule_ignores_the_sonar_and_drives_as_without_it() -> None:
+    rule = load_config("robust")
+    with_sonar = apply_overrides(rule, ["encoder.sonar=[6, 7]"])
+    q_plain = rule_table(StateEncoder(rule.encoder))
+    q_sonar = rule_table(StateEncoder(with_sonar.encoder))
+    assert np.array_equal(q_sonar, np.tile(q_plain, (2, 1)))
+    a = evaluate_many(rule, [q_plain], "hospital", episodes=3, max_s=60.0)[0]
+    b = evaluate_many(with_sonar, [q_sonar], "hospital", episodes=3, max_s=60.0)[0]
+    for ra, rb in zip(a, b, strict=True):
+        assert np.array_equal(ra.poses, rb.poses) and ra.end == rb.end
+        assert np.array_equal(ra.states, rb.states % 81)
+    assert any((r.states >= 81).any() for r in b)  # the sonar did read near on the way
+
+
+def test_short_training_with_sonar_learns_in_both_halves(tmp_path: Path) -> None:
+    cfg = apply_overrides(
+        load_config("robust"), ["encoder.sonar=[6, 7]", "stages.0.episodes=40", "stages.1.episodes=2"]
+    )
+    first = runs.train_new(cfg, tmp_path / "a")[0]
+    again = runs.train_new(cfg, tmp_path / "b")[0]
+    assert first.q.shape == (162, 3) and np.array_equal(first.q, again.q)  # deterministic
+    visits = first.visits.sum(axis=1)
+    assert visits[:81].sum() > 0 and visits[81:].sum() > 0
+    assert plot_value_function([(42, first.q, first.visits)], tmp_path / "v.png", "sonar").is_file()
+    rollouts = evaluate_many(cfg, [first.q], "small_room", episodes=2, max_s=20.0)[0]
+    assert all(r.states.max() < 162 for r in rollouts)
+
+
+def test_gymnasium_observation_space_grows_with_the_sonar() -> None:
+    cfg = apply_overrides(load_config("robust"), ["encoder.sonar=[6, 7]"])
+    env = WallFollowEnv(config=cfg)
+    assert env.observation_space == Discrete(162)
+    obs, _ = env.reset(seed=0)
+    assert 0 <= int(obs) < 162
+    env.close()

@@ -14,8 +14,7 @@ exact distance to the boundary of the first obstacle cell on the ray.
 The fast state path (:func:`step_and_classify`) and the full scan (:func:`scan`) call the same
 :func:`_trace` for the same beam; a beam's cut-off only decides when tracing stops, never which cells are
 visited, so a hit within the cut-off has bit-identical distance in both. That is why the fast path equals
-discretising the full scan exactly. The sonar's rays (:func:`_sonar_class`, :func:`sonar_scan`) are traced
-by the same :func:`_trace`, so the same holds for them.
+discretising the full scan exactly (the sonar's class, :func:`_sonar_class`, equals its rays' :func:`scan`).
 """
 
 from __future__ import annotations
@@ -169,7 +168,7 @@ def scan(
             out[n, b] = min(t * res, max_range_m)
 
 
-@njit(cache=True)  # not inlined: classify and step_and_classify share one compiled copy
+@njit(cache=True)  # not inlined: the laser and the sonar (_sonar_class) share one compiled copy
 def _classify_one(
     free: np.ndarray, res: float, origin_x: float, origin_y: float,
     x: float, y: float, theta: float,
@@ -236,97 +235,23 @@ def _classify_one(
                 out_row[r] = 1
 
 
-@njit(cache=True)
-def classify(
-    free: np.ndarray, res: float, origin_x: float, origin_y: float,
-    poses: np.ndarray, mount: np.ndarray, beam_cos: np.ndarray, beam_sin: np.ndarray,
-    region_of_beam: np.ndarray, max_range_m: float, low_m: float, high_m: float, sonar: Any,
-    robots: np.ndarray, out: np.ndarray,
-) -> None:  # fmt: skip
-    """Fast state path: ``out[n, r]`` = range class of region r's minimum beam range for each robot n
-    in ``robots`` (indices into ``poses``; the other rows of ``out`` are left alone); with ``sonar`` (the
-    group of :func:`_sonar_class`; None: no sonar, and no code for it is compiled) its class is the last
-    column."""
-    region_min = np.empty(out.shape[1])
-    for j in range(robots.shape[0]):
-        n = robots[j]
-        _sense_one(
-            free, res, origin_x, origin_y, poses[n, 0], poses[n, 1], poses[n, 2], mount, beam_cos, beam_sin,
-            region_of_beam, max_range_m, low_m, high_m, sonar, region_min, out[n],
-        )  # fmt: skip
-
-
 @njit(cache=True, inline="always")
 def _sonar_class(
     free: np.ndarray, res: float, origin_x: float, origin_y: float, x: float, y: float, theta: float,
-    sonar: Any,
+    sonar: Any, region_min: np.ndarray,
 ) -> int:  # fmt: skip
-    """1 (near) if any transducer of ``sonar`` reads below near_m at pose (x, y, theta), else 0 (clear).
-
-    ``sonar`` = (origins (K, 2) [m] and cos, sin (K,) of the headings, in the robot frame; min range,
-    max range, near_m [m]). Each transducer is one ray (Stage's ranger of one sample), its reading
-    ``max(min(hit, max range), min range)``; a ray is traced only as far as near_m (a hair further, so that
-    rounding of cells to metres decides as the full reading would), by the laser's own :func:`_trace`.
-    """
-    origins, sonar_cos, sonar_sin, min_range_m, max_range_m, near_m = sonar
-    ct = math.cos(theta)
-    st = math.sin(theta)
-    bound_cells = near_m / res * (1.0 + 1e-9)
+    """1 (near) if a transducer of ``sonar`` reads below near_m at (x, y, theta), else 0 (clear). Each is a
+    laser of one beam from its own pose, its region LOW below near_m: ``sonar`` = (origins (K, 2) [m], cos,
+    sin (K,) of the headings, the one beam's region [0], max range, near_m [m], a (1,) class buffer)."""
+    origins, sonar_cos, sonar_sin, one_region, max_range_m, near_m, one_class = sonar
     for k in range(origins.shape[0]):
-        gx = (x + origins[k, 0] * ct - origins[k, 1] * st - origin_x) / res
-        gy = (y + origins[k, 0] * st + origins[k, 1] * ct - origin_y) / res
-        t0 = _free_start(free, gx, gy)
-        if t0 > bound_cells:  # the free disc around the transducer reaches past the bound: no hit
-            continue
-        c = sonar_cos[k] * ct - sonar_sin[k] * st
-        s = sonar_sin[k] * ct + sonar_cos[k] * st
-        t = _trace(free, res, gx, gy, c, s, bound_cells, t0)
-        if t < _INF and max(min(t * res, max_range_m), min_range_m) < near_m:
+        _classify_one(
+            free, res, origin_x, origin_y, x, y, theta, origins[k], sonar_cos[k : k + 1],
+            sonar_sin[k : k + 1], one_region, max_range_m, near_m, near_m, region_min, one_class,
+        )  # fmt: skip
+        if one_class[0] == 0:
             return 1
     return 0
-
-
-@njit(cache=True)
-def sonar_scan(
-    free: np.ndarray, res: float, origin_x: float, origin_y: float, poses: np.ndarray, sonar: Any,
-    out: np.ndarray,
-) -> None:  # fmt: skip
-    """Full sonar readings: ``out[n, k]`` [m] of transducer k at robot pose ``poses[n]`` (see
-    :func:`_sonar_class` for ``sonar`` and the reading)."""
-    origins, sonar_cos, sonar_sin, min_range_m, max_range_m, _ = sonar
-    t_max = max_range_m / res
-    for n in range(poses.shape[0]):
-        ct = math.cos(poses[n, 2])
-        st = math.sin(poses[n, 2])
-        for k in range(origins.shape[0]):
-            gx = (poses[n, 0] + origins[k, 0] * ct - origins[k, 1] * st - origin_x) / res
-            gy = (poses[n, 1] + origins[k, 0] * st + origins[k, 1] * ct - origin_y) / res
-            c = sonar_cos[k] * ct - sonar_sin[k] * st
-            s = sonar_sin[k] * ct + sonar_cos[k] * st
-            t = _trace(free, res, gx, gy, c, s, t_max, _free_start(free, gx, gy))
-            out[n, k] = max(min(t * res, max_range_m), min_range_m)
-
-
-@njit(cache=True, inline="always")
-def _sense_one(
-    free: np.ndarray, res: float, origin_x: float, origin_y: float, x: float, y: float, theta: float,
-    mount: np.ndarray, beam_cos: np.ndarray, beam_sin: np.ndarray, region_of_beam: np.ndarray,
-    max_range_m: float, low_m: float, high_m: float, sonar: Any, region_min: np.ndarray, out_row: np.ndarray,
-) -> None:  # fmt: skip
-    """One robot's classes: the laser regions', then (with ``sonar``, not None) the sonar's in the last
-    column. ``sonar is None`` is decided when numba compiles: without sonar the code is the laser's alone."""
-    if sonar is None:
-        _classify_one(
-            free, res, origin_x, origin_y, x, y, theta, mount, beam_cos, beam_sin,
-            region_of_beam, max_range_m, low_m, high_m, region_min, out_row,
-        )  # fmt: skip
-    else:
-        n_laser = out_row.shape[0] - 1
-        _classify_one(
-            free, res, origin_x, origin_y, x, y, theta, mount, beam_cos, beam_sin,
-            region_of_beam, max_range_m, low_m, high_m, region_min, out_row[:n_laser],
-        )  # fmt: skip
-        out_row[n_laser] = _sonar_class(free, res, origin_x, origin_y, x, y, theta, sonar)
 
 
 @njit(cache=True, inline="always")
@@ -465,13 +390,7 @@ def collides(
 
 @njit(cache=True, inline="always")
 def _near_obstacle(
-    free: np.ndarray,
-    res: float,
-    origin_x: float,
-    origin_y: float,
-    x: float,
-    y: float,
-    radius_m: float,
+    free: np.ndarray, res: float, origin_x: float, origin_y: float, x: float, y: float, radius_m: float
 ) -> bool:
     """False only where the distance field proves no obstacle within ``radius_m`` of (x, y) [m]."""
     ny, nx = free.shape
@@ -557,8 +476,8 @@ def step_and_classify(
     robots: np.ndarray, stalled: np.ndarray, classes: np.ndarray,
 ) -> None:  # fmt: skip
     """One learning step for the robots at ``robots``: move ``cycles`` cycles in the body layer
-    ``free_body``, then the fast state path in the laser layer ``free`` (one frame), the sonar's class in
-    the last column of ``classes`` with ``sonar`` (as :func:`classify`); others stay put."""
+    ``free_body``, then the fast state path in the laser layer ``free`` (one frame); others stay put.
+    With ``sonar`` (not None: numba compiles its branch only then) its class is the last column."""
     region_min = np.empty(classes.shape[1])
     for j in range(robots.shape[0]):
         n = robots[j]
@@ -567,7 +486,13 @@ def step_and_classify(
             poses[n], commands[n, 0], commands[n, 1], dt_s, cycles, footprint, radius_m, max_substep_m,
             collide,
         )  # fmt: skip
-        _sense_one(
-            free, res, origin_x, origin_y, poses[n, 0], poses[n, 1], poses[n, 2], mount, beam_cos, beam_sin,
-            region_of_beam, max_range_m, low_m, high_m, sonar, region_min, classes[n],
+        x, y, th = poses[n, 0], poses[n, 1], poses[n, 2]
+        row = classes[n] if sonar is None else classes[n, : classes.shape[1] - 1]
+        _classify_one(
+            free, res, origin_x, origin_y, x, y, th, mount, beam_cos, beam_sin,
+            region_of_beam, max_range_m, low_m, high_m, region_min, row,
         )  # fmt: skip
+        if sonar is not None:
+            classes[n, classes.shape[1] - 1] = _sonar_class(
+                free, res, origin_x, origin_y, x, y, th, sonar, region_min
+            )

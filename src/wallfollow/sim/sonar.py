@@ -88,9 +88,14 @@ class SonarRegion:
         return np.array([P3DX_SONAR_POSES[t][2] for t in self.transducers], dtype=np.float64)
 
     def kernel_args(self) -> tuple[Any, ...]:
-        """The kernels' sonar group: (origins (K, 2), cos (K,), sin (K,), min range, max range, near_m)."""
+        """The kernels' sonar group (``sim/_kernels._sonar_class``): (origins (K, 2) [m], cos (K,), sin (K,)
+        of the headings, the one beam's region [0], max range [m], near_m [m], a (1,) class buffer). Each
+        transducer is a one-beam laser at its own pose, its region LOW below near_m: the minimum range
+        only floors a reading below near_m, so the class does not need it."""
         yaw = np.radians(self.yaws_deg)
-        return (self.origins_m, np.cos(yaw), np.sin(yaw), self.min_range_m, self.max_range_m, self.near_m)
+        region = np.zeros(1, dtype=np.int64)
+        buffer = np.zeros(1, dtype=np.int8)
+        return (self.origins_m, np.cos(yaw), np.sin(yaw), region, self.max_range_m, self.near_m, buffer)
 
     def classify_readings(self, readings_m: FloatArray) -> NDArray[np.int8]:
         """Class (N,) of full readings (N, K): NEAR if the smallest is below ``near_m``, else CLEAR."""

@@ -255,9 +255,14 @@ class World:
         arr = np.ascontiguousarray(arr)
         if not np.isfinite(arr).all():
             raise WallfollowError("sonar poses must be finite")
-        out = np.empty((arr.shape[0], self._sonar[0].shape[0]))
-        _kernels.sonar_scan(*self._map, arr, self._sonar, out)
-        return out
+        origins, cos, sin, _, max_range_m = self._sonar[:5]
+        out = np.empty((arr.shape[0], origins.shape[0]))
+        one = np.empty((arr.shape[0], 1))
+        for k in range(origins.shape[0]):  # each transducer a one-beam laser at its own pose
+            _kernels.scan(*self._map, arr, origins[k], cos[k : k + 1], sin[k : k + 1], max_range_m, one)
+            out[:, k] = one[:, 0]
+        floored: FloatArray = np.maximum(out, self.sonar.min_range_m) if self.sonar else out
+        return floored
 
     def _robots(self, robots: IndexArray | None) -> IndexArray:
         if robots is None:
@@ -282,9 +287,12 @@ class World:
             )
         out = np.zeros((self.n_robots, self.n_classes(regions)), dtype=np.int8)
         low, high = regions.low_m, regions.high_m
-        _kernels.classify(
-            *self._map, self._poses, *self._beams, self._region_of_beam, self._max_range_m, low, high,
-            self._sonar, self._robots(robots), out,
+        # A step of no cycles only senses (and leaves the poses alone): one kernel less to compile.
+        stalled = np.zeros(self.n_robots, dtype=np.bool_)
+        _kernels.step_and_classify(
+            self._body_map[0], *self._map, self._poses, np.zeros((self.n_robots, 2)), self.cycle_s, 0,
+            *self._body, *self._beams, self._region_of_beam, self._max_range_m, low, high, self._sonar,
+            self._robots(robots), stalled, out,
         )  # fmt: skip
         return out
 

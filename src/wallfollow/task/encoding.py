@@ -53,7 +53,7 @@ class StateEncoder:
 
     def sonar_near(self, state: int) -> bool:
         """Whether the sonar region reads near in ``state`` (False without a sonar)."""
-        return state >= self.n_laser_states
+        return bool(state >= self.n_laser_states)
 
     def reward_class(self, state: int) -> int:
         """The reward region's class in ``state``."""
