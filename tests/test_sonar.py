@@ -3,6 +3,7 @@ readings, the encoder's extra digit, the config's keys, and training with it."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -17,6 +18,7 @@ from wallfollow.app.env import WallFollowEnv
 from wallfollow.config_io import apply_overrides, load_config
 from wallfollow.errors import WallfollowError
 from wallfollow.experiments.plots import plot_value_function
+from wallfollow.experiments.sweepfile import load_sweep
 from wallfollow.run import runs
 from wallfollow.run.evaluate import evaluate_many
 from wallfollow.sim.grid import OccupancyGrid
@@ -173,3 +175,17 @@ def test_gymnasium_observation_space_grows_with_the_sonar() -> None:
     obs, _ = env.reset(seed=0)
     assert 0 <= int(obs) < 162
     env.close()
+
+
+def test_the_sonar_sweep_adds_only_the_sonar_to_each_base() -> None:
+    """unseen_sonar: robust and the shipped generalist, each alone and with transducers 6 and 7."""
+    path = Path(runs.__file__).parents[1] / "configs" / "sweeps" / "unseen_sonar.toml"
+    configs = load_sweep(path).configs
+    assert sorted(configs) == sorted(
+        (b, v) for b in ("robust", "generalist") for v in ("laser only", "laser + sonar 6, 7 (near < 0.4 m)")
+    )
+    for base in ("robust", "generalist"):
+        plain, sonar = configs[(base, "laser only")], configs[(base, "laser + sonar 6, 7 (near < 0.4 m)")]
+        assert plain.encoder.sonar is None and sonar.encoder.sonar == (6, 7)
+        assert dataclasses.replace(sonar, encoder=plain.encoder) == plain
+        assert dataclasses.replace(plain, name=base) == load_config(base)
