@@ -157,7 +157,7 @@ def _unpack(task: tuple[Any, ...], one: np.ndarray) -> tuple[Any, ...]:
     tuple and for every array argument of an inlined function, two atomic updates per array and state,
     which cost about a tenth of a training step."""
     free_map, body, beams, sensing, poses, stalled, classes, cycle_s, commands, table, cycles = task[:11]
-    rules, tracks = task[11], task[12]
+    rules, tracks, sonar = task[11], task[12], task[13]  # sonar: None without a sonar region
     free, free_body, res, ox, oy = free_map  # the laser's layer and the body's, on one frame
     footprint, radius_m, substep_m, collide = body
     mount, beam_cos, beam_sin = beams
@@ -165,7 +165,7 @@ def _unpack(task: tuple[Any, ...], one: np.ndarray) -> tuple[Any, ...]:
     return (
         free, free_body, res, ox, oy, footprint, radius_m, substep_m, collide, mount, beam_cos, beam_sin,
         region_of_beam, max_range_m, low_m, high_m, poses, stalled, classes, cycle_s, commands, table, cycles,
-        rules, tracks, one,
+        rules, tracks, sonar, one,
     )  # fmt: skip
 
 
@@ -228,7 +228,7 @@ def learn(
     s, a, eps, ret, phase, p_state, p_reward, p_end = episode
     (free, free_body, res, ox, oy, footprint, radius_m, substep_m, collide, mount, beam_cos, beam_sin,
      region_of_beam, max_range_m, low_m, high_m, poses, stalled, classes, cycle_s, commands, table, cycles,
-     rules, tracks, one) = _unpack(task, np.empty(1, np.int64))  # fmt: skip
+     rules, tracks, sonar, one) = _unpack(task, np.empty(1, np.int64))  # fmt: skip
     scratch = _scratch(task)
     for j in range(learners.shape[0]):
         n = learners[j]
@@ -240,7 +240,7 @@ def learn(
                     sim_kernels.step_and_classify(
                         free_body, free, res, ox, oy, poses, commands, cycle_s, cycles, footprint, radius_m,
                         substep_m, collide, mount, beam_cos, beam_sin, region_of_beam, max_range_m, low_m,
-                        high_m, one, stalled, classes,
+                        high_m, sonar, one, stalled, classes,
                     )  # fmt: skip
                     p_state[n], p_reward[n], p_end[n] = task_kernels.rule_one(
                         n, a[n], classes, stalled, poses, rules, tracks
@@ -317,7 +317,7 @@ def roll_out(
     poses_rec, states_rec, actions_rec, rewards_rec = record
     (free, free_body, res, ox, oy, footprint, radius_m, substep_m, collide, mount, beam_cos, beam_sin,
      region_of_beam, max_range_m, low_m, high_m, poses, stalled, classes, cycle_s, commands, table, cycles,
-     rules, tracks, one) = _unpack(task, np.empty(1, np.int64))  # fmt: skip
+     rules, tracks, sonar, one) = _unpack(task, np.empty(1, np.int64))  # fmt: skip
     scratch = _scratch(task)
     steps, states = tracks[2], tracks[3]
     for j in range(robots.shape[0]):
@@ -334,7 +334,7 @@ def roll_out(
                 sim_kernels.step_and_classify(
                     free_body, free, res, ox, oy, poses, commands, cycle_s, cycles, footprint, radius_m,
                     substep_m, collide, mount, beam_cos, beam_sin, region_of_beam, max_range_m, low_m, high_m,
-                    one, stalled, classes,
+                    sonar, one, stalled, classes,
                 )  # fmt: skip
                 s2, r, end = task_kernels.rule_one(n, a, classes, stalled, poses, rules, tracks)
             else:

@@ -14,12 +14,13 @@ exact distance to the boundary of the first obstacle cell on the ray.
 The fast state path (:func:`step_and_classify`) and the full scan (:func:`scan`) call the same
 :func:`_trace` for the same beam; a beam's cut-off only decides when tracing stops, never which cells are
 visited, so a hit within the cut-off has bit-identical distance in both. That is why the fast path equals
-discretising the full scan exactly.
+discretising the full scan exactly (the sonar's class, :func:`_sonar_class`, equals its rays' :func:`scan`).
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -167,7 +168,7 @@ def scan(
             out[n, b] = min(t * res, max_range_m)
 
 
-@njit(cache=True)  # not inlined: classify and step_and_classify share one compiled copy
+@njit(cache=True)  # not inlined: the laser and the sonar (_sonar_class) share one compiled copy
 def _classify_one(
     free: np.ndarray, res: float, origin_x: float, origin_y: float,
     x: float, y: float, theta: float,
@@ -234,24 +235,23 @@ def _classify_one(
                 out_row[r] = 1
 
 
-@njit(cache=True)
-def classify(
-    free: np.ndarray, res: float, origin_x: float, origin_y: float,
-    poses: np.ndarray, mount: np.ndarray, beam_cos: np.ndarray, beam_sin: np.ndarray,
-    region_of_beam: np.ndarray, max_range_m: float, low_m: float, high_m: float, robots: np.ndarray,
-    out: np.ndarray,
-) -> None:  # fmt: skip
-    """Fast state path: ``out[n, r]`` = range class of region r's minimum beam range for each robot n
-    in ``robots`` (indices into ``poses``; the other rows of ``out`` are left alone)."""
-    region_min = np.empty(out.shape[1])
-    for j in range(robots.shape[0]):
-        n = robots[j]
+@njit(cache=True, inline="always")
+def _sonar_class(
+    free: np.ndarray, res: float, origin_x: float, origin_y: float, x: float, y: float, theta: float,
+    sonar: Any, region_min: np.ndarray,
+) -> int:  # fmt: skip
+    """1 (near) if a transducer of ``sonar`` reads below near_m at (x, y, theta), else 0 (clear). Each is a
+    laser of one beam from its own pose, its region LOW below near_m: ``sonar`` = (origins (K, 2) [m], cos,
+    sin (K,) of the headings, the one beam's region [0], max range, near_m [m], a (1,) class buffer)."""
+    origins, sonar_cos, sonar_sin, one_region, max_range_m, near_m, one_class = sonar
+    for k in range(origins.shape[0]):
         _classify_one(
-            free, res, origin_x, origin_y,
-            poses[n, 0], poses[n, 1], poses[n, 2],
-            mount, beam_cos, beam_sin,
-            region_of_beam, max_range_m, low_m, high_m, region_min, out[n],
+            free, res, origin_x, origin_y, x, y, theta, origins[k], sonar_cos[k : k + 1],
+            sonar_sin[k : k + 1], one_region, max_range_m, near_m, near_m, region_min, one_class,
         )  # fmt: skip
+        if one_class[0] == 0:
+            return 1
+    return 0
 
 
 @njit(cache=True, inline="always")
@@ -390,13 +390,7 @@ def collides(
 
 @njit(cache=True, inline="always")
 def _near_obstacle(
-    free: np.ndarray,
-    res: float,
-    origin_x: float,
-    origin_y: float,
-    x: float,
-    y: float,
-    radius_m: float,
+    free: np.ndarray, res: float, origin_x: float, origin_y: float, x: float, y: float, radius_m: float
 ) -> bool:
     """False only where the distance field proves no obstacle within ``radius_m`` of (x, y) [m]."""
     ny, nx = free.shape
@@ -478,11 +472,12 @@ def step_and_classify(
     poses: np.ndarray, commands: np.ndarray, dt_s: float, cycles: int, footprint: np.ndarray,
     radius_m: float, max_substep_m: float, collide: bool,
     mount: np.ndarray, beam_cos: np.ndarray, beam_sin: np.ndarray,
-    region_of_beam: np.ndarray, max_range_m: float, low_m: float, high_m: float, robots: np.ndarray,
-    stalled: np.ndarray, classes: np.ndarray,
+    region_of_beam: np.ndarray, max_range_m: float, low_m: float, high_m: float, sonar: Any,
+    robots: np.ndarray, stalled: np.ndarray, classes: np.ndarray,
 ) -> None:  # fmt: skip
     """One learning step for the robots at ``robots``: move ``cycles`` cycles in the body layer
-    ``free_body``, then the fast state path in the laser layer ``free`` (one frame); others stay put."""
+    ``free_body``, then the fast state path in the laser layer ``free`` (one frame); others stay put.
+    With ``sonar`` (not None: numba compiles its branch only then) its class is the last column."""
     region_min = np.empty(classes.shape[1])
     for j in range(robots.shape[0]):
         n = robots[j]
@@ -491,9 +486,13 @@ def step_and_classify(
             poses[n], commands[n, 0], commands[n, 1], dt_s, cycles, footprint, radius_m, max_substep_m,
             collide,
         )  # fmt: skip
+        x, y, th = poses[n, 0], poses[n, 1], poses[n, 2]
+        row = classes[n] if sonar is None else classes[n, : classes.shape[1] - 1]
         _classify_one(
-            free, res, origin_x, origin_y,
-            poses[n, 0], poses[n, 1], poses[n, 2],
-            mount, beam_cos, beam_sin,
-            region_of_beam, max_range_m, low_m, high_m, region_min, classes[n],
+            free, res, origin_x, origin_y, x, y, th, mount, beam_cos, beam_sin,
+            region_of_beam, max_range_m, low_m, high_m, region_min, row,
         )  # fmt: skip
+        if sonar is not None:
+            classes[n, classes.shape[1] - 1] = _sonar_class(
+                free, res, origin_x, origin_y, x, y, th, sonar, region_min
+            )
