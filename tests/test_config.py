@@ -99,11 +99,11 @@ def test_generalist_differs_from_robust_only_where_marked() -> None:
     differing = {k for k in a if a[k] != b[k]}
     text = builtin_config_path("generalist").read_text(encoding="utf-8")
     assert differing == _keys_marked_changed(text) | {"name"}
-    assert {"agent.gamma", "policy_snapshots", "reward.variant"} <= differing
+    assert {"agent.gamma", "policy_snapshots", "reward.variant", "encoder.sonar"} <= differing
     assert text.count("# ADDED") == 1 and "[[stages]]                     # ADDED" in text
     marked = [line for line in text.splitlines() if "# CHANGED" in line or "# ADDED" in line]
     labels = [re.search(r"\((M\d)\)", line) for line in marked]
-    assert len(marked) == 5 and all(labels)
+    assert len(marked) == 6 and all(labels)
     assert all(re.search(rf"^# {m.group(1)} ", text, re.MULTILINE) for m in labels if m)
 
 

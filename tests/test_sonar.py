@@ -177,15 +177,20 @@ def test_gymnasium_observation_space_grows_with_the_sonar() -> None:
     env.close()
 
 
-def test_the_sonar_sweep_adds_only_the_sonar_to_each_base() -> None:
-    """unseen_sonar: robust and the shipped generalist, each alone and with transducers 6 and 7."""
+def test_the_sonar_sweep_adds_only_the_sonar_to_robust_and_to_the_generalist() -> None:
+    """unseen_sonar: robust and the generalist as it was before the sonar (unseen_generalist's), each
+    alone and with transducers 6 and 7; the last is the shipped generalist."""
     path = Path(runs.__file__).parents[1] / "configs" / "sweeps" / "unseen_sonar.toml"
     configs = load_sweep(path).configs
-    assert sorted(configs) == sorted(
-        (b, v) for b in ("robust", "generalist") for v in ("laser only", "laser + sonar 6, 7 (near < 0.4 m)")
-    )
-    for base in ("robust", "generalist"):
-        plain, sonar = configs[(base, "laser only")], configs[(base, "laser + sonar 6, 7 (near < 0.4 m)")]
+    pairs = [("robust, laser only", "robust, laser + sonar 6, 7 (near < 0.4 m)"),
+             ("generalist without the sonar", "generalist (laser + sonar 6, 7)")]  # fmt: skip
+    assert sorted(configs) == sorted(("robust", v) for pair in pairs for v in pair)
+    for plain_name, sonar_name in pairs:
+        plain, sonar = configs[("robust", plain_name)], configs[("robust", sonar_name)]
         assert plain.encoder.sonar is None and sonar.encoder.sonar == (6, 7)
         assert dataclasses.replace(sonar, encoder=plain.encoder) == plain
-        assert dataclasses.replace(plain, name=base) == load_config(base)
+    assert configs[("robust", "robust, laser only")] == load_config("robust")
+    generalist = configs[("robust", "generalist (laser + sonar 6, 7)")]
+    assert dataclasses.replace(generalist, name="generalist") == load_config("generalist")
+    earlier = load_sweep(path.with_name("unseen_generalist.toml")).configs[("robust", "generalist")]
+    assert configs[("robust", "generalist without the sonar")] == earlier

@@ -57,6 +57,19 @@ def outputs(out: Path) -> tuple[bytes, bytes]:
     return (out / "sweep.md").read_bytes(), (out / "sweep.json").read_bytes()
 
 
+def count_training(monkeypatch: pytest.MonkeyPatch) -> list[list[int]]:
+    """The seeds of every lockstep training the trials start from now on, one list per call."""
+    trained: list[list[int]] = []
+    real = wallfollow.run.train.train_many
+
+    def counting(cfgs: Any, *args: Any, **kwargs: Any) -> Any:
+        trained.append([c.seed for c in cfgs])
+        return real(cfgs, *args, **kwargs)
+
+    monkeypatch.setattr("wallfollow.experiments.trial.train_many", counting)
+    return trained
+
+
 @pytest.fixture(scope="module")
 def pooled(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     """(sweep file, output) of 2 bases x 2 variants x 2 seeds run on a pool of 2 processes."""
@@ -111,14 +124,7 @@ def test_done_seeds_are_not_run_again(pooled: tuple[Path, Path], monkeypatch: py
     path, out = pooled
     before = outputs(out)
     mtimes = {p: p.stat().st_mtime_ns for p in out.glob("*/*/seed-*/**/*")}
-    trained: list[list[int]] = []
-    real = wallfollow.run.train.train_many
-
-    def counting(cfgs: Any, *args: Any, **kwargs: Any) -> Any:
-        trained.append([c.seed for c in cfgs])
-        return real(cfgs, *args, **kwargs)
-
-    monkeypatch.setattr("wallfollow.experiments.trial.train_many", counting)
+    trained = count_training(monkeypatch)
     result = run_sweep(load_sweep(path), out, jobs=1, show_progress=False)
     assert (result.trained, result.skipped, trained) == (0, 8, [])
     assert {p: p.stat().st_mtime_ns for p in mtimes} == mtimes
@@ -281,12 +287,15 @@ def test_callers_can_override_bases_seeds_and_the_evaluation(tmp_path: Path) -> 
         load_sweep(path, base_overrides=["agent.gama=0.5"])
 
 
-def test_the_generalist_sweep_variant_is_the_generalist_config() -> None:
-    """unseen_generalist's "generalist" variant (robust plus its changes) is configs/generalist.toml, so
-    the sweep measures the shipped config and not a look-alike."""
+def test_the_generalist_sweep_variant_is_the_generalist_config_but_its_sonar() -> None:
+    """unseen_generalist's "generalist" variant (robust plus its changes) is configs/generalist.toml but
+    for the sonar region it took later (unseen_sonar), so the sweep measured the shipped config's changes
+    and not a look-alike's."""
     path = Path(wallfollow.run.train.__file__).parents[1] / "configs" / "sweeps" / "unseen_generalist.toml"
     cfg = load_sweep(path).configs[("robust", "generalist")]
-    assert dataclasses.replace(cfg, name="generalist") == load_config("generalist")
+    shipped = load_config("generalist")
+    assert shipped.encoder.sonar == (6, 7) and cfg.encoder.sonar is None
+    assert dataclasses.replace(cfg, name="generalist", encoder=shipped.encoder) == shipped
 
 
 def test_a_sweep_over_several_worlds_has_a_table_over_all_of_them(tmp_path: Path) -> None:
@@ -324,14 +333,7 @@ def test_sweeps_on_one_pool_run_a_shared_trial_once(
     )
     other = write(tmp_path, other_text, "tiny2.toml")
     alone = run_sweep(load_sweep(other), tmp_path / "alone", jobs=1, show_progress=False)
-    trained: list[list[int]] = []
-    real = wallfollow.run.train.train_many
-
-    def counting(cfgs: Any, *args: Any, **kwargs: Any) -> Any:
-        trained.append([c.seed for c in cfgs])
-        return real(cfgs, *args, **kwargs)
-
-    monkeypatch.setattr("wallfollow.experiments.trial.train_many", counting)
+    trained = count_training(monkeypatch)
     pair = [(load_sweep(path), tmp_path / "a"), (load_sweep(other), tmp_path / "b")]
     results = run_sweeps(pair, jobs=1, show_progress=False)
     assert len(trained) == 6  # 4 trials of the first sweep, 2 of the second's 4
