@@ -337,6 +337,7 @@ def test_sweeps_on_one_pool_run_a_shared_trial_once(
     pair = [(load_sweep(path), tmp_path / "a"), (load_sweep(other), tmp_path / "b")]
     results = run_sweeps(pair, jobs=1, show_progress=False)
     assert len(trained) == 6  # 4 trials of the first sweep, 2 of the second's 4
+    assert [(r.trained, r.copied, r.skipped) for r in results] == [(8, 0, 0), (4, 4, 0)]
     assert outputs(tmp_path / "a") == outputs(out)
     assert outputs(tmp_path / "b") == outputs(tmp_path / "alone")
     assert results[1].table == alone.table
@@ -347,3 +348,5 @@ def test_sweeps_on_one_pool_run_a_shared_trial_once(
             assert (copied / "episodes.csv").read_bytes() == (source / "episodes.csv").read_bytes()
             record = json.loads((copied / "result.json").read_text(encoding="utf-8"))
             assert (record["base"], record["variant"]) == (base, "the base")
+            meta = json.loads((copied / "meta.json").read_text(encoding="utf-8"))
+            assert (meta["base"], meta["variant"], meta["seed"]) == (base, "the base", seed)

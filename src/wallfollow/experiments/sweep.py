@@ -35,7 +35,7 @@ from wallfollow.experiments.trial import UNITS, EvalPoint, TrialSpec, run_trial
 from wallfollow.run.checkpoint import config_sha256
 from wallfollow.run.folders import claim_folder, release_claim
 from wallfollow.run.metrics import json_safe
-from wallfollow.run.rundir import atomic_write_text
+from wallfollow.run.rundir import RunDir, atomic_write_text
 
 __all__ = [
     "SweepResult", "SweepTrial", "aggregate", "load_sweep", "plan_trials", "run_sweep", "run_sweeps",
@@ -143,6 +143,7 @@ class SweepResult:
     table: dict[str, Any]  # see :func:`aggregate`
     trained: int = 0  # seeds trained by this call
     skipped: int = 0  # seeds already done
+    copied: int = 0  # seeds of this call copied from the same trial of another variant or sweep
     report_path: Path | None = None  # OUT/sweep.md when written
 
     @property
@@ -213,20 +214,22 @@ def run_sweeps(
         owner = [k for k, (planned, _done) in enumerate(plans) for _spec in planned]  # spec -> its sweep
         missing = [len(planned) for planned, _done in plans]
         new: list[list[dict[str, Any]]] = [[] for _ in sweeps]
+        copied = [0 for _ in sweeps]
         results: dict[int, SweepResult] = {}
 
         def finish(k: int) -> None:
-            (sweep, out), (planned, done) = sweeps[k], plans[k]
-            results[k] = _result(sweep, done, new[k], sum(len(s.trial.seeds) for s in planned))
+            (sweep, out), done = sweeps[k], plans[k][1]
+            results[k] = _result(sweep, done, new[k], len(new[k]) - copied[k], copied[k])
             if report:
                 results[k].report_path = write_sweep_report(sweep, results[k].table, out)
 
         for k in range(len(sweeps)):
             if not missing[k]:
                 finish(k)
-        for i, records in _run_once_each(specs, extra, backend, jobs, show_progress, desc):
+        for i, records, was_copied in _run_once_each(specs, extra, backend, jobs, show_progress, desc):
             k = owner[i]
             new[k] += records
+            copied[k] += len(records) if was_copied else 0
             missing[k] -= 1
             if not missing[k]:
                 finish(k)
@@ -254,10 +257,10 @@ def _run_once_each(
     jobs: int | None,
     show_progress: bool,
     desc: str,
-) -> Iterator[tuple[int, list[dict[str, Any]]]]:
-    """(index in ``specs``, records) of every trial as it finishes: each distinct trial run, the longest
-    first (among the ``extra`` work too, whose results go to their ``done``), and each repeat of one given
-    copies of its runs (:func:`_copy_trial`) as soon as it is done."""
+) -> Iterator[tuple[int, list[dict[str, Any]], bool]]:
+    """(index in ``specs``, records, whether they were copied) of every trial as it finishes: each distinct
+    trial run, the longest first (among the ``extra`` work too, whose results go to their ``done``), and
+    each repeat of one given copies of its runs (:func:`_copy_trial`) as soon as it is done."""
     runs: dict[tuple[Any, ...], int] = {}  # a trial's key -> the index of the spec that runs it
     repeats: dict[int, list[int]] = {}
     for i, spec in enumerate(specs):
@@ -275,18 +278,19 @@ def _run_once_each(
             if i < 0:
                 extra[-1 - i].done(result)
                 continue
-            yield i, result
+            yield i, result, False
             for j in repeats.get(i, []):
-                yield j, _copy_trial(specs[i], specs[j], result)
+                yield j, _copy_trial(specs[i], specs[j], result), True
 
 
 def _result(
-    sweep: Sweep, done: Sequence[dict[str, Any]], new: Sequence[dict[str, Any]], trained: int
+    sweep: Sweep, done: Sequence[dict[str, Any]], new: Sequence[dict[str, Any]], trained: int, copied: int
 ) -> SweepResult:
-    """The sweep's result from the records of seeds done before and of those just run."""
+    """The sweep's result from the records of seeds done before and of those just run or copied."""
     by_key = {(r["base"], r["variant"], r["seed"]): r for r in [*done, *new]}
     ordered = [by_key[(b, v.name, s)] for b in sweep.bases for v in sweep.variants for s in sweep.seeds]
-    return SweepResult(sweep, ordered, aggregate(sweep, ordered), trained=trained, skipped=len(done))
+    table = aggregate(sweep, ordered)
+    return SweepResult(sweep, ordered, table, trained=trained, skipped=len(done), copied=copied)
 
 
 def _numbered(job: tuple[int, Any, Any], report: Report | None = None) -> tuple[int, Any]:
@@ -312,6 +316,8 @@ def _copy_trial(
         if dst.exists():
             shutil.rmtree(dst)
         shutil.copytree(src, dst, ignore=shutil.ignore_patterns("result.json"))
+        run = RunDir(dst)  # its meta.json names copy's base and variant, not those of done
+        run.write_meta({**json.loads(run.meta_path.read_text(encoding="utf-8")), **dict(copy.trial.meta)})
         mine = {**record, "base": copy.base, "variant": copy.variant, "overrides": list(copy.overrides)}
         text = json.dumps(mine, indent=2, ensure_ascii=False) + "\n"
         atomic_write_text(dst / "result.json", text)

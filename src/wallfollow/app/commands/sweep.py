@@ -17,6 +17,7 @@ def run(args: argparse.Namespace) -> int:
     out = args.out if args.out is not None else Path("runs") / "sweeps" / sweep.name
     result = run_sweep(sweep, out, args.backend, args.jobs, show_progress=not args.quiet, force=args.force)
     if not args.quiet:
-        print(f"{result.trained} seeds trained, {result.skipped} already done", file=sys.stderr)
+        copied = f", {result.copied} copied from an identical variant" if result.copied else ""
+        print(f"{result.trained} seeds trained{copied}, {result.skipped} already done", file=sys.stderr)
     print(f"wrote {result.report_path}")
     return EXIT_OK
