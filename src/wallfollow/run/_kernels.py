@@ -175,7 +175,8 @@ def _noisy_step(
 ) -> tuple[int, float, int]:
     """Robot n holds action a for the state's cycles, senses by a full scan plus the noise row ``noise``
     and goes through the task's rules: (next state, reward, end code). A noise-free laser takes the fast
-    path instead (the same move, then ``classify`` in place of the scan), written out in the loops."""
+    path instead (the same move and ``step_and_classify``'s fast classes in place of the scan), written out
+    in the loops."""
     free_map, body, beams, sensing, poses, stalled, classes, cycle_s, commands, table, cycles = task[:11]
     free, free_body, res, ox, oy = free_map
     footprint, radius_m, substep_m, collide = body

@@ -249,7 +249,7 @@ class World:
     def sonar_scan(self, poses: FloatArray | None = None) -> FloatArray:
         """Full readings [m] (k, transducers) of the sonar region's transducers at poses (k, 3), or at the
         robots' poses; the robots stay put."""
-        if self._sonar is None:
+        if self.sonar is None or self._sonar is None:
             raise WallfollowError("this world has no sonar")
         arr = self._poses if poses is None else np.asarray(poses, dtype=np.float64).reshape(-1, 3)
         arr = np.ascontiguousarray(arr)
@@ -261,7 +261,7 @@ class World:
         for k in range(origins.shape[0]):  # each transducer a one-beam laser at its own pose
             _kernels.scan(*self._map, arr, origins[k], cos[k : k + 1], sin[k : k + 1], max_range_m, one)
             out[:, k] = one[:, 0]
-        floored: FloatArray = np.maximum(out, self.sonar.min_range_m) if self.sonar else out
+        floored: FloatArray = np.maximum(out, self.sonar.min_range_m)
         return floored
 
     def _robots(self, robots: IndexArray | None) -> IndexArray:
