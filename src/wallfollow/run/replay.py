@@ -15,15 +15,20 @@ from numpy.typing import NDArray
 from wallfollow.agent.policy import GreedyPolicy
 from wallfollow.config import Config, StageConfig
 from wallfollow.run.evaluate import rollout
-from wallfollow.task.task import END_LOST_WALL, END_STALL, WallFollowTask
+from wallfollow.task.task import END_LOST_WALL, END_STALL, WallFollowTask, WallFollowTasks
 
 
 def failure_starts(
-    cfg: Config, stage: StageConfig, q: NDArray[np.float64], rng: np.random.Generator
+    cfg: Config,
+    stage: StageConfig,
+    q: NDArray[np.float64],
+    rng: np.random.Generator,
+    on: WallFollowTasks | None = None,
 ) -> NDArray[np.float64]:
     """Start poses (m, 3) a few seconds before each failure of ``q``'s greedy policy in ``stage``'s world;
-    every random draw (probe starts, tie-breaks) comes from ``rng``. m = 0 when no probe failed."""
-    task = WallFollowTask(cfg, stage.world, stage.replay_probe_s)
+    every random draw (probe starts, tie-breaks) comes from ``rng``. m = 0 when no probe failed. ``on``:
+    the stage's own task, whose map and start poses the probes share (else they are loaded again)."""
+    task = WallFollowTask(cfg, stage.world, stage.replay_probe_s, on)
     policy = GreedyPolicy(q)
     back = round(stage.replay_before_s / task.state_s)
     poses = []

@@ -262,7 +262,7 @@ class _Learners:
         stage = self.cfg.stages[k]
         if stage.starts == "failure_replay":
             if self.replay[i][0] != k:  # entering the stage: probe the greedy policy for its failures
-                self.replay[i] = (k, failure_starts(self.cfg, stage, self.agent.q[i], self.rngs[i]))
+                self.replay[i] = (k, failure_starts(self.cfg, stage, self.agent.q[i], self.rngs[i], task))
             pool = self.replay[i][1]
             if len(pool):
                 pose: NDArray[np.float64] = pool[int(self.rngs[i].integers(len(pool)))]

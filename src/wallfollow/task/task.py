@@ -136,22 +136,36 @@ class WallFollowTasks:
 
     ## Arguments
     cfg: the run's config; world: built-in world name or Stage world path; max_episode_s: time cap [s];
-    n_robots: how many independent robots (they do not see or hit each other).
+    n_robots: how many independent robots (they do not see or hit each other); on: a task of the same
+    config and world whose map and start poses this one shares instead of loading its own (a probe with
+    another time cap: a generated map and its start poses take a tenth of a second to build).
 
     Robots are addressed by index arrays (int64); every random draw of robot i (its start pose, its laser
     noise) comes from ``rngs[i]``, so a robot's episode does not depend on which others step with it.
     """
 
-    def __init__(self, cfg: Config, world: str, max_episode_s: float, n_robots: int = 1) -> None:
+    def __init__(
+        self,
+        cfg: Config,
+        world: str,
+        max_episode_s: float,
+        n_robots: int = 1,
+        on: WallFollowTasks | None = None,
+    ) -> None:
         self.cfg = cfg
-        self.map = load_map(world, cfg.stage4_obstacle_return, cfg.world_resolution_m(world))
+        self.world_name = world
+        if on is None:
+            self.map = load_map(world, cfg.stage4_obstacle_return, cfg.world_resolution_m(world))
+            distance_m, tolerance_m = cfg.episode.start_distance_m, cfg.episode.start_tolerance_m
+            self.starts = _start_sampler(self.map, distance_m, tolerance_m, world)
+        elif on.cfg != cfg or on.world_name != world:
+            raise ValueError("a task shares the map of a task of its own config and world only")
+        else:
+            self.map, self.starts = on.map, on.starts
         self.world = make_world(cfg, self.map, n_robots)
         self.n_robots = n_robots
         self.encoder = StateEncoder(cfg.encoder)
         self.regions = self.encoder.regions
-        self.starts = _start_sampler(
-            self.map, cfg.episode.start_distance_m, cfg.episode.start_tolerance_m, world
-        )
         self.n_actions = cfg.actions.n_actions
         self.commands = self.world.prepare_commands(np.zeros((n_robots, 2))).array  # every robot's
         self._table = self.world.robot.clip(action_commands(cfg))
@@ -254,8 +268,10 @@ class WallFollowTasks:
 class WallFollowTask:
     """One robot of ``WallFollowTasks`` with a scalar interface (same rules, same numbers)."""
 
-    def __init__(self, cfg: Config, world: str, max_episode_s: float) -> None:
-        self.tasks = WallFollowTasks(cfg, world, max_episode_s, 1)
+    def __init__(
+        self, cfg: Config, world: str, max_episode_s: float, on: WallFollowTasks | None = None
+    ) -> None:
+        self.tasks = WallFollowTasks(cfg, world, max_episode_s, 1, on)
         self.cfg = cfg
         self.map = self.tasks.map
         self.world = self.tasks.world
