@@ -18,7 +18,7 @@ from wallfollow.config_io import apply_overrides, load_config
 from wallfollow.run.evaluate import evaluate_many, evaluate_policy, evaluation_starts, greedy_rollouts
 from wallfollow.run.noise import NoiseAhead
 from wallfollow.run.replay import failure_starts
-from wallfollow.run.train import train, train_many
+from wallfollow.run.train import IN_KERNEL_RUN, _in_kernel, schedule, train, train_many
 from wallfollow.task.task import WallFollowTask, WallFollowTasks
 
 SHORT = ["stages.0.episodes=6", "stages.1.episodes=1", "stages.1.max_episode_s=15", "agent.gamma=0.9"]
@@ -84,6 +84,27 @@ def test_lockstep_learners_equal_the_stepwise_loop_each() -> None:
         stepwise = naive_train.train_stepwise(cfg)
         assert [e.row() for e in result.episodes] == stepwise.rows
         assert result.q.tobytes() == stepwise.q.tobytes()
+
+
+def test_episodes_begun_in_the_kernel_equal_the_stepwise_loop_alone_and_in_lockstep() -> None:
+    """Noise-free, no stop to ask: runs of episodes end and begin inside one call (more than
+    ``IN_KERNEL_RUN`` in a row between snapshots, so a run is also cut by the cap), in lockstep too."""
+    cfgs = [_cfg("stages.0.episodes=40", "snapshot_every=1000", f"seed={seed}") for seed in range(3)]
+    assert _in_kernel(cfgs[0], list(schedule(cfgs[0])))[0] == 39 > IN_KERNEL_RUN
+    for cfg, result in zip(cfgs, train_many(cfgs), strict=True):
+        stepwise = naive_train.train_stepwise(cfg)
+        assert [e.row() for e in result.episodes] == stepwise.rows
+        assert result.q.tobytes() == stepwise.q.tobytes()
+        asked = train(cfg, stop=lambda: False)  # a stop to ask: every episode ends in Python
+        assert asked.episodes == result.episodes and asked.q.tobytes() == result.q.tobytes()
+
+
+def test_episodes_end_in_python_where_a_snapshot_a_stage_or_failure_replay_needs_it() -> None:
+    cfg = _cfg("snapshot_every=3")  # 6 + 1 episodes: snapshots after 3 and 6 (the stage's last) and 7
+    replay = StageConfig("replay", "small_room", 3, 0.1, 10.0, "failure_replay", 4, 30.0, 2.0)
+    cfg = dataclasses.replace(cfg, snapshot_every=3, stages=(*cfg.stages, replay))
+    plan = list(schedule(cfg))
+    assert _in_kernel(cfg, plan).tolist() == [2, 1, 0, 2, 1, 0, 0, 0, 0, 0]
 
 
 # --- greedy rollouts ----------------------------------------------------------------------------------------

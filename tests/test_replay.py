@@ -63,8 +63,9 @@ def test_replay_stage_starts_only_from_the_pool(monkeypatch: pytest.MonkeyPatch)
     pool = np.array([[-1.0, 0.2, 0.0], [1.5, -0.8, 1.0], [0.5, 0.9, -2.0]])
     calls: list[int] = []
 
-    def fake(cfg: Config, stage: StageConfig, q: Any, rng: np.random.Generator) -> Any:
+    def fake(cfg: Config, stage: StageConfig, q: Any, rng: np.random.Generator, on: Any = None) -> Any:
         calls.append(1)
+        assert on is not None and on.world_name == stage.world  # the probes share the stage's map
         return pool
 
     monkeypatch.setattr(train_module, "failure_starts", fake)

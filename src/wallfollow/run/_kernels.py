@@ -204,6 +204,14 @@ def _scratch(task: tuple[Any, ...]) -> tuple[np.ndarray, np.ndarray]:
 # --- training: epsilon-greedy episodes of L learners -----------------------------------------------------
 
 
+@njit(inline="always")
+def _fill_uniforms(rng: Any, block: np.ndarray) -> None:
+    """``rng.random(out=block)``: the same values in the same order (C order), drawn in the kernel."""
+    for i in range(block.shape[0]):
+        for c in range(block.shape[1]):
+            block[i, c] = rng.random()
+
+
 @_kernel
 def learn(
     task: tuple[Any, ...],
@@ -213,9 +221,20 @@ def learn(
     noise: tuple[Any, ...] | None,
     learners: np.ndarray,
     status: np.ndarray,
+    rng: Any = None,
+    more: tuple[Any, ...] | None = None,
 ) -> None:
     """Run learner n = ``learners[j]`` (robot n of the task) until its episode ends or it needs a draw:
     ``status[j]`` = the end code, ``NEED_UNIFORMS`` or ``NEED_NOISE``.
+
+    With ``rng``, the Generator of the one learner of ``learners``, the kernel draws from it itself what the
+    caller would (blocks of uniforms; and a start pose, see ``more``), the same values in the same order,
+    and never returns ``NEED_UNIFORMS``. ``more`` = (start candidates (K, 3), epsilon of every episode of the
+    curriculum (E,), episode index in it (L,), episodes the learner may still begin here (L,), start poses
+    (L, 3), the log of the episodes ended here (L, B, 7): start x, y, theta, steps, return, distance, end
+    code; its rows used (L,)): while the learner's count is positive, an ended episode is logged
+    and the next one begins here, as ``train.py`` begins one: a start pose drawn uniformly over the
+    candidates, sensed, the tracks and traces reset.
 
     ``task`` is ``WallFollowTasks.kernel_args()``; ``learner`` = (update code, ``Learner.tables``,
     (alpha, gamma, decay, keep)); ``behaviour`` = (uniforms (L, block, 2), pairs used (L,)); ``episode`` =
@@ -256,8 +275,11 @@ def learn(
                 phase[n] = UPDATE
             k = used[n]
             if k >= uniforms.shape[1]:
-                status[j] = NEED_UNIFORMS
-                break
+                if rng is None:
+                    status[j] = NEED_UNIFORMS
+                    break
+                _fill_uniforms(rng, uniforms[n])
+                k = 0
             used[n] = k + 1
             first = phase[n] == FIRST  # the episode's first action, in its first state
             s2, r, end = (s[n], 0.0, 0) if first else (p_state[n], p_reward[n], p_end[n])
@@ -273,8 +295,36 @@ def learn(
             ret[n] += r
             s[n], a[n] = s2, a2  # easy to overlook
             if end != task_kernels.RUNNING:
-                status[j] = end
-                break
+                if rng is None or more is None or more[3][n] <= 0:
+                    status[j] = end
+                    break
+                # The episode is logged and the next begins here (the caller's end_episodes and begin).
+                candidates, epsilons, index, budget, starts, log, logged = more
+                row = log[n, logged[n]]
+                row[0], row[1], row[2], row[3] = starts[n, 0], starts[n, 1], starts[n, 2], tracks[2][n]
+                row[4], row[5], row[6] = ret[n], tracks[5][n], end
+                logged[n] += 1
+                budget[n] -= 1
+                index[n] += 1
+                eps[n] = epsilons[index[n]]
+                pick = rng.integers(0, candidates.shape[0], size=1)[0]  # StartSampler.sample's draw
+                for c in range(3):
+                    starts[n, c] = candidates[pick, c]
+                poses[n, 0], poses[n, 1] = starts[n, 0], starts[n, 1]
+                poses[n, 2] = (starts[n, 2] + np.pi) % (2 * np.pi) - np.pi  # as World.set_poses wraps it
+                one[0] = n
+                sim_kernels.step_and_classify(
+                    free_body, free, res, ox, oy, poses, commands, cycle_s, 0, footprint, radius_m,
+                    substep_m, collide, mount, beam_cos, beam_sin, region_of_beam, max_range_m, low_m,
+                    high_m, sonar, one, stalled, classes,
+                )  # fmt: skip
+                s[n] = task_kernels.begin_one(n, classes, poses, rules, tracks)
+                e[n] = 0.0  # Learner.begin_episode
+                n_live[n] = 0
+                q_old[n] = 0.0
+                used[n] = uniforms.shape[1]  # EpsilonGreedyBehaviour.restart
+                phase[n] = FIRST
+                ret[n] = 0.0
 
 
 # --- greedy rollouts of many robots, each on its own Q table ---------------------------------------------

@@ -35,6 +35,7 @@ from wallfollow.task.task import ENDS, WallFollowTasks
 
 MAX_LOCKSTEP_LEARNERS = 10_000  # learners in one lockstep run (train --seeds, a trial's block of seeds)
 MAX_LOCKSTEP_Q_BYTES = 256 * 2**20  # their Q tables together (visit counts and traces as much again)
+IN_KERNEL_RUN = 32  # episodes at most that end and begin in one call of the compiled loop, per learner
 
 
 @dataclass(frozen=True)
@@ -169,6 +170,13 @@ def train_many(
     book.begin(book.unfinished())
     while groups := book.groups():  # (stage, its learners); changes at episode ends
         for k, idx in groups:
+            if book.more is not None:  # each learner alone, its draws made in the kernel from its Generator
+                for i in idx.tolist():
+                    _kernels.learn(compiled[k], learner, draws, book.episode, None, book.one[i], book.status,
+                                   rngs[i], book.more_args(k))  # fmt: skip
+                    book.absorb(i, tasks[k])  # the episodes that ended and began in the kernel
+                    book.end_episodes(tasks[k], book.one[i], book.status)
+                continue
             status = np.empty(idx.size, dtype=np.int64)
             _kernels.learn(compiled[k], learner, draws, book.episode, noise.args, idx, status)
             for i, event in zip(idx.tolist(), status.tolist(), strict=True):
@@ -225,12 +233,47 @@ class _Learners:
             *steps,
         )  # as the compiled loop takes them
         self.noise = NoiseAhead(n, self.cfg.laser.beams, self.cfg.laser.noise_std_m)
+        # Episodes that end and begin in the kernel (noise-free, nothing to ask after each episode): see
+        # _in_kernel; ``more`` = what the kernel reads and writes for them (run/_kernels.learn).
+        self.more: tuple[Any, ...] | None = None
+        self.runs_ahead = np.zeros(len(self.plan), dtype=np.int64)  # a stop to ask: every episode ends here
+        if stop is None:
+            self.runs_ahead = np.minimum(_in_kernel(self.cfg, self.plan), IN_KERNEL_RUN)
+        if self.noise.args is None:
+            epsilons = np.array([eps for _, _, eps in self.plan] + [0.0])
+            log = np.zeros((n, max(1, int(self.runs_ahead.max(initial=0))), 7))
+            self.more = (epsilons, np.zeros(n, np.int64), np.zeros(n, np.int64), self.starts, log,
+                         np.zeros(n, np.int64))  # fmt: skip
+        self.one = [np.array([i], dtype=np.int64) for i in range(n)]
+        self.status = np.zeros(1, dtype=np.int64)
         for i, ck in enumerate(resumes):
             if ck is not None:
                 _restore(ck, agent, i, self.rngs[i], self.results[i])
                 self.replay[i] = (ck.replay_stage, ck.replay_starts)
             else:  # a run directory always has a checkpoint
                 self.savers[i].save(agent.q[i], agent.visits[i], self.rngs[i], [], 0)
+
+    def more_args(self, k: int) -> tuple[Any, ...]:
+        """``learn``'s ``more`` for stage k: its start candidates first."""
+        assert self.more is not None
+        return (self.tasks[k].starts.candidates, *self.more)
+
+    def absorb(self, i: int, task: WallFollowTasks) -> None:
+        """Log the episodes of learner i that ended in the kernel (the next one begun there each time)."""
+        assert self.more is not None
+        log, logged = self.more[4], self.more[5]
+        r, cfg = self.results[i], self.cfg
+        for row in log[i, : logged[i]].tolist():
+            k, episode, epsilon = self.plan[len(r.episodes)]
+            x, y, theta, steps_f, ret, distance_m, end = row
+            steps = int(steps_f)
+            sim_s = steps * task.state_s
+            r.episodes.append(EpisodeLog(cfg.stages[k].name, episode, x, y, theta, steps, sim_s, ret,
+                                         distance_m, ENDS[int(end)], epsilon))  # fmt: skip
+            r.states += steps
+            if self.progress is not None:
+                self.progress(i, r.episodes[-1], r.states)
+        logged[i] = 0
 
     def unfinished(self) -> list[int]:
         return [i for i, r in enumerate(self.results) if len(r.episodes) < len(self.plan)]
@@ -251,6 +294,9 @@ class _Learners:
         for k, task in enumerate(self.tasks):
             idx = np.array([i for i in learners if self.stage[i] == k], dtype=np.int64)
             if idx.size:
+                if self.more is not None:  # where each is in the curriculum, how many may begin in the kernel
+                    p = np.array([len(self.results[i].episodes) for i in idx.tolist()], dtype=np.int64)
+                    self.more[1][idx], self.more[2][idx] = p, self.runs_ahead[p]
                 self.starts[idx] = [self._start_pose(i, k, task) for i in idx.tolist()]
                 self.s[idx] = task.reset(idx, self.rngs, self.starts[idx])
                 self.agent.begin_episode(idx)  # traces <- 0
@@ -315,6 +361,21 @@ class _Learners:
                 _snapshot(r, self.agent, i, 0, self.runs[i])
             r.wall_s = self.savers[i].wall_s()
         return self.results
+
+
+def _in_kernel(cfg: Config, plan: list[tuple[int, int, float]]) -> NDArray[np.int64]:
+    """For each episode of the curriculum (by index), how many of the episodes after it may begin in the
+    compiled loop, one after another: those after an episode that needs nothing of Python at its end (no
+    Q snapshot, not the last of its stage or of the run) and that start from the start sampler (failure
+    replay probes the policy first). A checkpoint then waits for the next episode that ends in Python."""
+    total = len(plan)
+    ahead = np.zeros(total, dtype=np.int64)
+    for p in range(total - 2, -1, -1):
+        k, episode, _ = plan[p]
+        same = plan[p + 1][0] == k and cfg.stages[k].starts != "failure_replay"
+        if same and not is_snapshot(cfg, episode, total):
+            ahead[p] = ahead[p + 1] + 1
+    return ahead
 
 
 def _common(cfgs: Sequence[Config]) -> Config:

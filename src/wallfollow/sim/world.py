@@ -129,14 +129,14 @@ class World:
     def set_poses(self, poses: FloatArray, index: int | slice | IndexArray | None = None) -> None:
         """Place robots (all, or those at ``index``) at poses (k, 3) without moving through space."""
         target = self._poses if index is None else self._poses[index]
-        arr = np.asarray(poses, dtype=np.float64).reshape(target.shape)
+        arr = np.array(poses, dtype=np.float64).reshape(target.shape)
         if not np.isfinite(arr).all():
             raise WallfollowError("robot poses must be finite")
+        arr[..., 2] = (arr[..., 2] + np.pi) % (2 * np.pi) - np.pi  # the placed robots' headings only
         if index is None:
             self._poses[...] = arr
         else:
             self._poses[index] = arr
-        self._poses[:, 2] = (self._poses[:, 2] + np.pi) % (2 * np.pi) - np.pi
 
     def prepare_commands(self, commands: FloatArray) -> Commands:
         """Validate and clip commands (N, 2) once, for reuse in hot loops without re-checking."""

@@ -1,8 +1,9 @@
 """The task's numba kernels: the paper's episode rules (state, eq. 3 reward, lost wall, time cap).
 
 Arithmetic only; ``task/task.py`` documents the rules, validates and allocates. Compiled with bounds
-checks. :func:`rule_one` is called both by the batched :func:`task_rules` here and by the compiled episodes
-of ``run/_kernels.py``, so the rules exist once.
+checks. :func:`rule_one` (a step) and :func:`begin_one` (an episode's start) are called both by the batched
+:func:`task_rules` and :func:`begin_tracks` here and by the compiled episodes of ``run/_kernels.py``, so
+the rules exist once.
 
 ``rules`` = (powers, reward_classes, rewards, stall_reward, good, high, lost_states, max_states): the
 encoder's digit weights 3**i, the reward region's class of every state, the eq. 3 table
@@ -80,3 +81,36 @@ def task_rules(
         out_states[j], out_rewards[j], out_ends[j] = s2, reward, end
         ended += end != RUNNING
     return ended
+
+
+@njit(cache=True, boundscheck=True)
+def begin_one(
+    n: int, classes: np.ndarray, poses: np.ndarray, rules: tuple[Any, ...], tracks: tuple[Any, ...]
+) -> int:
+    """Robot n at the start of an episode, sensed into ``classes[n]`` at ``poses[n]``: its first state,
+    and its tracks reset (no steps, no distance, the reward region GOOD or not, no run of HIGH)."""
+    powers, reward_classes, good = rules[0], rules[1], rules[4]
+    was_good, high_run, steps, states, xy, distance_m = tracks
+    s = 0
+    for r in range(classes.shape[1]):
+        s += classes[n, r] * powers[r]
+    states[n] = s
+    steps[n] = 0
+    distance_m[n] = 0.0
+    was_good[n] = reward_classes[s] == good
+    high_run[n] = 0
+    xy[n, 0], xy[n, 1] = poses[n, 0], poses[n, 1]
+    return s
+
+
+@njit(cache=True, boundscheck=True)
+def begin_tracks(
+    robots: np.ndarray,
+    classes: np.ndarray,
+    poses: np.ndarray,
+    rules: tuple[Any, ...],
+    tracks: tuple[Any, ...],
+) -> None:
+    """:func:`begin_one` for every robot of ``robots``."""
+    for j in range(robots.shape[0]):
+        begin_one(robots[j], classes, poses, rules, tracks)

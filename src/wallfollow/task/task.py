@@ -206,15 +206,18 @@ class WallFollowTasks:
         sonar = self.world.sonar_args
         return (*world, self.commands, self._table, self.cycles, self._rules, self._tracks, sonar)
 
-    def _sense(self, robots: IndexArray, rngs: Sequence[np.random.Generator]) -> NDArray[np.int64]:
+    def _sense(self, robots: IndexArray, rngs: Sequence[np.random.Generator]) -> NDArray[np.int8]:
+        """Region classes of ``robots`` where they stand, in their rows of an (N, regions) array."""
         if self._noisy:
             scans = self.world.scan([rngs[i] for i in robots.tolist()], robots)
-            return self.encoder.encode(self.regions.classify_ranges(scans, self.world.laser.bearings_deg))
+            classes = self._noisy_classes
+            classes[robots] = self.regions.classify_ranges(scans, self.world.laser.bearings_deg)
+            return classes
         # A step of no cycles only senses: the kernel of the steps, so there is one less to compile.
         _, classes = self.world.step_classify(
             Commands(self.commands), 0, self.regions, copy=False, robots=robots
         )
-        return self.encoder.encode(classes[robots])
+        return classes
 
     def reset(
         self,
@@ -227,14 +230,9 @@ class WallFollowTasks:
         if poses is None:
             poses = np.stack([self.starts.sample(rngs[i], 1)[0] for i in robots.tolist()])
         self.world.set_poses(np.asarray(poses, dtype=np.float64).reshape(-1, 3), robots)
-        s = self._sense(robots, rngs)
-        self.states[robots] = s
-        self.steps[robots] = 0
-        self.distance_m[robots] = 0.0
-        self.was_good[robots] = self.encoder.reward_classes[s] == GOOD
-        self.high_run[robots] = 0
-        self._xy[robots] = self._poses[robots, :2]
-        return s
+        classes = self._sense(robots, rngs)
+        _kernels.begin_tracks(robots, classes, self._poses, self._rules, self._tracks)
+        return self.states[robots]
 
     def step(
         self, robots: IndexArray, actions: NDArray[np.int64], rngs: Sequence[np.random.Generator]
