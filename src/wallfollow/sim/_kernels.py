@@ -15,17 +15,29 @@ The fast state path (:func:`step_and_classify`) and the full scan (:func:`scan`)
 :func:`_trace` for the same beam; a beam's cut-off only decides when tracing stops, never which cells are
 visited, so a hit within the cut-off has bit-identical distance in both. That is why the fast path equals
 discretising the full scan exactly (the sonar's class, :func:`_sonar_class`, equals its rays' :func:`scan`).
+Kernels that allocate nothing compile without numba's runtime (``_no_runtime``), so without reference
+counts: two atomic updates per array argument of each inlined or called function, a tenth of a step.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Any
+from collections.abc import Callable
+from typing import Any, TypeVar, cast
 
 import numpy as np
 from numba import njit
 
 _INF = math.inf
+_F = TypeVar("_F", bound=Callable[..., Any])
+
+
+def _no_runtime(fn: _F) -> _F:
+    """``njit(cache=True)`` without numba's runtime (option ``_nrt``), for kernels that allocate nothing."""
+    options: dict[str, Any] = {"cache": True, "_nrt": False}
+    return cast(_F, njit(**options)(fn))
+
+
 _SPHERE_MIN_CELLS = 1.0  # sphere-trace only where the free radius exceeds this many cells
 _SPHERE_MARGIN_CELLS = 0.1  # stop this far short of the free radius
 _DDA_EXIT_CELLS = 2.5  # leave the cell walk for sphere tracing where the free radius exceeds this
@@ -128,7 +140,7 @@ def _free_start(free: np.ndarray, gx: float, gy: float) -> float:
     return 0.0
 
 
-@njit(cache=True)
+@_no_runtime
 def cast_rays(
     free: np.ndarray, res: float, origin_x: float, origin_y: float,
     starts: np.ndarray, angles: np.ndarray, max_range_m: float, out: np.ndarray,
@@ -143,7 +155,7 @@ def cast_rays(
         out[i] = min(t * res, max_range_m)
 
 
-@njit(cache=True)
+@_no_runtime
 def scan(
     free: np.ndarray, res: float, origin_x: float, origin_y: float,
     poses: np.ndarray, mount: np.ndarray, beam_cos: np.ndarray, beam_sin: np.ndarray,
@@ -168,7 +180,7 @@ def scan(
             out[n, b] = min(t * res, max_range_m)
 
 
-@njit(cache=True)  # not inlined: the laser and the sonar (_sonar_class) share one compiled copy
+@_no_runtime  # not inlined: laser and sonar (_sonar_class) share one copy
 def _classify_one(
     free: np.ndarray, res: float, origin_x: float, origin_y: float,
     x: float, y: float, theta: float,
@@ -405,7 +417,7 @@ def _wrap_angle(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
-@njit(cache=True, inline="always")
+@_no_runtime  # not inlined: no reference counts in its sub-step loop
 def _move_one(
     free: np.ndarray, res: float, origin_x: float, origin_y: float,
     pose: np.ndarray, v_mps: float, w_radps: float, dt_s: float, cycles: int, footprint: np.ndarray,
@@ -437,16 +449,12 @@ def _move_one(
                 nx_ += v_mps * h * math.cos(nth)
                 ny_ += v_mps * h * math.sin(nth)
             if collide and _collides(free, res, origin_x, origin_y, nx_, ny_, nth, footprint, radius_m):
-                pose[0] = x
-                pose[1] = y
-                pose[2] = th
+                pose[0], pose[1], pose[2] = x, y, th
                 return True
         x = nx_
         y = ny_
         th = _wrap_angle(nth)
-    pose[0] = x
-    pose[1] = y
-    pose[2] = th
+    pose[0], pose[1], pose[2] = x, y, th
     return False
 
 
