@@ -91,7 +91,10 @@ def test_simple_world() -> None:
         # The sensor's rays: on the 0.22 m body, 0.1 m up the sick sensor's pose, half its 0.02 m size.
         assert laser.height_m == pytest.approx(0.33)
         assert robot.body_z_m == pytest.approx((0.0, 0.22))
+        # p2dx_sonar( pose [0 0 -0.03 0] ) on the 0.22 m body, half p2dxsonar's 0.01 m up: 0.195 m.
+        assert robot.sonar_height_m == pytest.approx(0.195)
     assert world.laser_height_m == pytest.approx(0.33)
+    assert world.sonar_height_m == pytest.approx(0.195)
     assert world.warnings == ()  # the Pioneer's velocity bounds are wallfollow's; nothing is lost
     assert any("obstacle_return 0" in n and "'cave'" in n for n in world.notes)
     assert all(n.startswith("simple.world: ") for n in world.notes)
@@ -172,6 +175,37 @@ def test_autolab_world_has_no_pioneers() -> None:
     kinds = [m.kind for m in world.models]
     assert (kinds.count("cb"), kinds.count("charger")) == (30, 15)
     assert world.laser_height_m == pytest.approx(0.23)  # no robot: the built-in worlds' laser
+    assert world.sonar_height_m == pytest.approx(0.2)  # and p3dx_sonar on the built-in Pioneer's body
+
+
+SONAR_RINGS = {
+    # pioneer.inc's p3dxsonar: `size [0.01 0.04]` keeps the sensor's 0.02 m height: 0.22 - 0.03 + 0.01 m.
+    "p3dx": ("sensor( pose [ 0.069 0.136 0 90 ] size [ 0.01 0.04 ] view [ 0.1 5.0 30 ] )", 0.2),
+    "p2dx": ("sensor( pose [ 0.075 0.130 0 90 ] size [ 0.01 0.05 0.01 ] samples 1 )", 0.195),
+    "raised": ("sensor( pose [ 0 0 0.05 0 ] size [ 0.01 0.05 0.02 ] samples 1 )", 0.25),
+}
+
+
+@pytest.mark.parametrize("ring", sorted(SONAR_RINGS))
+def test_the_sonar_height_is_its_rangers_rays_as_stage_places_them(ring: str, tmp_path: Path) -> None:
+    sensor, height_m = SONAR_RINGS[ring]
+    path = tmp_path / "sonar.world"
+    path.write_text(
+        "define pioneer3dx position ( size [ 0.511 0.4 0.22 ] )\n"
+        f"pioneer3dx( ranger( pose [ 0 0 -0.03 0 ] {sensor} ) )\n",
+        encoding="utf-8",
+    )
+    world = load_worldfile(path)
+    assert world.robots[0].lasers == ()  # one sample: a sonar, not a laser
+    assert world.sonar_height_m == pytest.approx(height_m)
+
+
+def test_a_robot_without_a_sonar_ranger_gets_pioneer_inc_s_mount_on_its_body(tmp_path: Path) -> None:
+    path = tmp_path / "tall.world"
+    path.write_text(
+        "define pioneer3dx position ( size [ 0.511 0.4 0.3 ] )\npioneer3dx( )\n", encoding="utf-8"
+    )
+    assert load_worldfile(path).sonar_height_m == pytest.approx(0.3 - 0.03 + 0.01)
 
 
 def test_tokens_keep_their_lines() -> None:

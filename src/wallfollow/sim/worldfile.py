@@ -78,6 +78,13 @@ _SENSOR_RANGE_MAX_M = 5.0
 _SENSOR_FOV_DEG = math.degrees(0.1)
 _SENSOR_SAMPLES = 1
 _SENSOR_SIZE_M = (0.02, 0.02, 0.02)
+# The Pioneers' sonar ring: pioneer.inc mounts p3dx_sonar (and p2dx_sonar) with `pose [ 0 0 -0.03 0 ]` on the
+# body, so the ranger stands on the body's top (0.22 m) dropped 0.03 m, at 0.19 m; each transducer's ray
+# starts half the transducer's height above that (Stage's ranger sensor, as for a laser): 0.20 m for
+# p3dxsonar (its `size [0.01 0.04]` keeps the sensor's default 0.02 m height), 0.195 m for p2dxsonar
+# (0.01 m). A robot whose world gives it no sonar ranger gets p3dx_sonar mounted this way on its body.
+PIONEER_SONAR_DROP_M = 0.03  # p3dx_sonar( pose [ 0 0 -0.03 0 ] ): below the body's top [m]
+DEFAULT_SONAR_HEIGHT_M = DEFAULT_BODY_Z_M[1] - PIONEER_SONAR_DROP_M + _SENSOR_SIZE_M[2] / 2.0  # 0.20 m
 
 # Stage's pioneer.inc velocity_bounds [xmin xmax ymin ymax zmin zmax amin amax]: wallfollow's own limits.
 _PIONEER_VELOCITY_BOUNDS = (-0.5, 0.5, 0.0, 0.0, 0.0, 0.0, -90.0, 90.0)
@@ -130,6 +137,8 @@ class RobotSpec:
     pose: Pose2
     lasers: tuple[LaserModelSpec, ...]
     body_z_m: tuple[float, float] = DEFAULT_BODY_Z_M  # z range of its body's blocks [m]
+    # Height of its sonar's rays [m]: its first ranger of one-sample sensors, else p3dx_sonar on its body.
+    sonar_height_m: float = DEFAULT_SONAR_HEIGHT_M
 
 
 @dataclass(frozen=True)
@@ -145,10 +154,11 @@ class WorldSpec:
     notes: tuple[str, ...] = ()  # what wallfollow simulates its own way
     laser_height_m: float = DEFAULT_LASER_HEIGHT_M  # the first robot's first laser
     body_z_m: tuple[float, float] = DEFAULT_BODY_Z_M  # the first robot's body
+    sonar_height_m: float = DEFAULT_SONAR_HEIGHT_M  # the first robot's sonar
 
 
 class _RobotReader:
-    """A Pioneer robot: its lasers (with their heights) and its body's z range."""
+    """A Pioneer robot: its lasers (with their heights), its sonar's height and its body's z range."""
 
     def __init__(self, units: Units, warnings: Warnings) -> None:
         self.units = units
@@ -168,9 +178,11 @@ class _RobotReader:
         height_m = size_m[2]
         stacks = flag(entity, "stack_children", True)
         lasers: list[LaserModelSpec] = []
+        sonars: list[float] = []
         for child in entity.children:
             at = child_placement(robot_frame, height_m, stacks, local_placement(child, self.units))
-            self.collect_lasers(child, at, lasers)
+            self.collect_lasers(child, at, lasers, sonars)
+        mounted_m = frame.z_m + height_m - PIONEER_SONAR_DROP_M + _SENSOR_SIZE_M[2] / 2.0
         return RobotSpec(
             name=name_of(entity),
             model=model,
@@ -178,6 +190,7 @@ class _RobotReader:
             pose=pose(entity, self.units),
             lasers=tuple(lasers),
             body_z_m=body_z_m,
+            sonar_height_m=sonars[0] if sonars else mounted_m,
         )
 
     def physics(self, entity: Entity) -> None:
@@ -204,8 +217,11 @@ class _RobotReader:
         if localization is not None and string(localization) == "odom":
             self.warnings.add("ignored localization 'odom': wallfollow reports exact (gps) poses")
 
-    def collect_lasers(self, entity: Entity, at: Placement, out: list[LaserModelSpec]) -> None:
-        """Find lasers among a robot's parts; sonars and body parts are skipped silently, others warned."""
+    def collect_lasers(
+        self, entity: Entity, at: Placement, out: list[LaserModelSpec], sonars: list[float]
+    ) -> None:
+        """Find lasers among a robot's parts, and the ray heights [m] of its one-sample ranger sensors
+        (sonars, IR) in ``sonars``; body parts are skipped silently, other parts warned."""
         sensors = [c for c in entity.children if c.root == "sensor"]
         named_laser = any(t == "laser" or t.endswith("laser") for t in entity.chain)
         if entity.root == "ranger" or sensors:
@@ -213,6 +229,8 @@ class _RobotReader:
                 laser = self.sensor_laser(entity, at, sensor)
                 if laser is not None:
                     out.append(laser)
+                else:
+                    sonars.append(self.sensor_height(entity, at, sensor)[0])
             if sensors or not named_laser:
                 return  # sonar arrays, and Stage 4 rangers without sensors, have no laser
         if named_laser:
@@ -222,9 +240,8 @@ class _RobotReader:
             height_m = model_size(entity, self.units)[2]
             stacks = flag(entity, "stack_children", True)
             for child in entity.children:
-                self.collect_lasers(
-                    child, child_placement(at, height_m, stacks, local_placement(child, self.units)), out
-                )
+                at_child = child_placement(at, height_m, stacks, local_placement(child, self.units))
+                self.collect_lasers(child, at_child, out, sonars)
             return
         self.warnings.ignore_type(entity, "a part of the robot that wallfollow does not simulate")
 
@@ -247,16 +264,20 @@ class _RobotReader:
             fov_deg = number(props["fov"]) * self.units.angle_deg
         if "noise" in props:
             self.warnings.note("laser noise: set laser.noise_std_m in wallfollow's config instead")
-        # Stage's ray origin: the ranger's pose and origin, then the sensor's pose, half its size up.
+        height_m, mount = self.sensor_height(ranger, at, sensor)
+        return self.checked_laser(
+            ranger.type_name, mount, (range_min_m, range_max_m), fov_deg, samples, sensor, height_m
+        )
+
+    def sensor_height(self, ranger: Entity, at: Placement, sensor: Entity) -> tuple[float, Pose2]:
+        """A ranger sensor's ray height [m] and its mount (x [m], y [m], yaw [deg]) on the robot: Stage's
+        ray origin is the ranger's pose and origin, then the sensor's pose, half the sensor's size up."""
         ox_m, oy_m, oz_m, oyaw_deg = pose3(ranger, self.units, "origin")
         sx_m, sy_m, sz_m, syaw_deg = pose3(sensor, self.units)
         body = child_placement(at, 0.0, False, Placement(ox_m, oy_m, oz_m, oyaw_deg))
         ray = child_placement(body, 0.0, False, Placement(sx_m, sy_m, sz_m, syaw_deg))
         height_m = ray.z_m + size3(sensor, self.units, _SENSOR_SIZE_M)[2] / 2.0
-        mount = (ray.x_m, ray.y_m, ray.yaw_deg)
-        return self.checked_laser(
-            ranger.type_name, mount, (range_min_m, range_max_m), fov_deg, samples, sensor, height_m
-        )
+        return height_m, (ray.x_m, ray.y_m, ray.yaw_deg)
 
     def stage3_ranges(self, entity: Entity, range_min_m: float, range_max_m: float) -> tuple[float, float]:
         props = entity.properties
@@ -393,6 +414,7 @@ def load_worldfile(path: str | Path) -> WorldSpec:
         notes=warnings.note_result(),
         laser_height_m=laser_height_m,
         body_z_m=robots[0].body_z_m if robots else DEFAULT_BODY_Z_M,
+        sonar_height_m=robots[0].sonar_height_m if robots else DEFAULT_SONAR_HEIGHT_M,
     )
 
 
