@@ -85,28 +85,30 @@ def _at(grid: OccupancyGrid, x_m: float, y_m: float) -> bool:
     return bool(grid.contains(ix, iy)[0] and grid.occupied[iy[0], ix[0]])
 
 
-# (x, y) [m] inside each model's body, and whether the laser (at 0.23 m) and the body (0-0.22 m) meet it.
+# (x, y) [m] inside each model's body, and whether the laser (at 0.23 m), the sonar (at 0.2 m: the built-in
+# Pioneer has no sonar ranger, so p3dx_sonar's mount on its 0.22 m body) and the body (0-0.22 m) meet it.
 PLACES = {
-    "box": ((1.0, 1.0), True, True),
-    "shelf": ((-1.5, 1.2), True, False),  # z 0.225-0.3: the laser's height, above the body
-    "step": ((-1.5, -1.2), False, True),  # z 0-0.1: under the laser
-    "table top": ((0.0, 0.0), False, False),  # z 0.6-0.65: above both
-    "table leg (block 2)": ((-0.475, -0.275), True, True),  # the block at (0, 0) of 1 x 0.6 block units
-    "table leg (block 3)": ((0.475, 0.275), True, True),
-    "cart": ((2.0, -1.3), False, True),  # 1.0 x 0.4 turned 90 deg about (2, -1), z 0-0.2
-    "crate on the cart": ((2.0, -0.7), True, True),  # 0.3 m along the turned cart, z 0.2-0.5
-    "bar, turned 45 deg": ((0.3, 1.5), True, True),
-    "sign's left column": ((-2.39, 0.1), True, True),
-    "sign's bottom row": ((-2.1, -0.19), True, True),
-    "mat (obstacle_return 0)": ((1.2, -0.2), True, False),
-    "zone (invisible, passable)": ((0.5, -1.5), False, False),
+    "box": ((1.0, 1.0), True, True, True),
+    "shelf": ((-1.5, 1.2), True, False, False),  # z 0.225-0.3: the laser's height, above the body
+    "step": ((-1.5, -1.2), False, False, True),  # z 0-0.1: under the laser and the sonar
+    "table top": ((0.0, 0.0), False, False, False),  # z 0.6-0.65: above all
+    "table leg (block 2)": ((-0.475, -0.275), True, True, True),  # the block at (0, 0) of 1 x 0.6 units
+    "table leg (block 3)": ((0.475, 0.275), True, True, True),
+    "cart": ((2.0, -1.3), False, True, True),  # 1.0 x 0.4 turned 90 deg about (2, -1), z 0-0.2
+    "crate on the cart": ((2.0, -0.7), True, True, True),  # 0.3 m along the turned cart, z 0.2-0.5
+    "bar, turned 45 deg": ((0.3, 1.5), True, True, True),
+    "sign's left column": ((-2.39, 0.1), True, True, True),
+    "sign's bottom row": ((-2.1, -0.19), True, True, True),
+    "mat (obstacle_return 0)": ((1.2, -0.2), True, True, False),
+    "zone (invisible, passable)": ((0.5, -1.5), False, False, False),
 }
 
 
 @pytest.mark.parametrize("place", sorted(PLACES))
 def test_each_model_lands_where_stage_puts_it_in_its_layers(furnished: LoadedMap, place: str) -> None:
-    (x_m, y_m), laser, body = PLACES[place]
+    (x_m, y_m), laser, sonar, body = PLACES[place]
     assert _at(furnished.grid, x_m, y_m) is laser, "laser layer"
+    assert _at(furnished.sonar, x_m, y_m) is sonar, "sonar layer"
     assert _at(furnished.body, x_m, y_m) is body, "body layer"
 
 
@@ -120,15 +122,18 @@ def test_geometry_edges_and_turns(furnished: LoadedMap) -> None:
     assert _at(body, 1.81, -1.0) and not _at(body, 2.25, -1.0)  # the cart: 0.4 m wide once turned
     assert not _at(grid, -2.1, 0.1)  # inside the L's corner: free
     assert body.origin_m == grid.origin_m and body.shape == grid.shape
+    assert furnished.sonar.origin_m == grid.origin_m and furnished.sonar.shape == grid.shape
 
 
 def test_report_counts_models_per_kind_and_says_why_some_are_in_no_layer(furnished: LoadedMap) -> None:
     models = furnished.models
     assert models["model"]["models"] == 7  # shelf, step, the cart's crate, bar, sign, mat, zone
-    assert models["box"] == {"models": 1, "laser": 1, "collision": 1, "skipped": {}}
-    assert models["table"] == {"models": 1, "laser": 1, "collision": 1, "skipped": {}}
-    assert models["cart"] == {"models": 1, "laser": 0, "collision": 1, "skipped": {}}
+    assert models["box"] == {"models": 1, "laser": 1, "sonar": 1, "collision": 1, "skipped": {}}
+    assert models["table"] == {"models": 1, "laser": 1, "sonar": 1, "collision": 1, "skipped": {}}
+    # The cart's top is at 0.2 m, the sonar's height (the z test holds its ends): heard, not seen.
+    assert models["cart"] == {"models": 1, "laser": 0, "sonar": 1, "collision": 1, "skipped": {}}
     assert models["model"]["laser"] == 5  # shelf, crate, bar, sign, mat
+    assert models["model"]["sonar"] == 4  # crate, bar, sign, mat: the shelf is above the sonar
     assert models["model"]["collision"] == 4  # step, crate, bar, sign
     assert models["model"]["skipped"] == {"invisible to lasers; obstacle_return 0": 1}
     assert furnished.warnings == ()
@@ -207,20 +212,29 @@ def test_no_tunnelling_among_models(boxes: list[tuple[float, ...]], seed: int) -
         assert np.isfinite(world.poses).all()
 
 
+# Per model kind: (models, seen by the laser, seen by the sonar, hit by the body).
 STAGE_REPORTS = {
-    "simple.world": ({"floorplan": (1, 1, 1), "pioneer2dx": (1, 0, 1), "sicklaser": (1, 1, 1)}, ()),
-    "autolab.world": (
-        {"floorplan": (1, 1, 1), "cb": (30, 0, 30), "charger": (15, 0, 15), "model": (135, 0, 75)},
+    "simple.world": (
+        {"floorplan": (1, 1, 1, 1), "pioneer2dx": (1, 0, 1, 1), "sicklaser": (1, 1, 0, 1)},
+        (),
+    ),
+    "autolab.world": (  # no Pioneer: the laser at 0.23 m, the sonar at 0.2 m, both above the Creates
+        {
+            "floorplan": (1, 1, 1, 1),
+            "cb": (30, 0, 0, 30),
+            "charger": (15, 0, 0, 15),
+            "model": (135, 0, 0, 75),
+        },
         (),
     ),
     "everything.world": (
         {
-            "floorplan": (1, 1, 1),
-            "puck": (3, 0, 3),  # 0.1 m tall: below the laser at 0.33 m
-            "silly": (2, 2, 2),
-            "create": (4, 0, 4),
-            "trickedoutpioneer": (7, 0, 7),  # the other robots: bodies below the laser ...
-            "sicklaser": (7, 7, 7),  # ... their SICKs on top at its height
+            "floorplan": (1, 1, 1, 1),
+            "puck": (3, 0, 0, 3),  # 0.1 m tall: below the laser at 0.33 m and the sonar at 0.195 m
+            "silly": (2, 2, 2, 2),
+            "create": (4, 0, 0, 4),
+            "trickedoutpioneer": (7, 0, 7, 7),  # the other robots: bodies below the laser, at the sonar ...
+            "sicklaser": (7, 7, 0, 7),  # ... their SICKs on top at the laser's height
         },
         ("fiducial", "gripper", "blobfinder"),  # the simulated robot's own
     ),
@@ -236,14 +250,24 @@ def test_stage_worlds_report_every_model_and_warn_only_of_what_cannot_be_simulat
     assert main(["world", str(STAGE_WORLDS / filename), "--json"]) == 0
     info = json.loads(capsys.readouterr().out)
     kinds, unsimulated = STAGE_REPORTS[filename]
-    for kind, (count, laser, collision) in kinds.items():
+    for kind, counts in kinds.items():
         entry = info["models"][kind]
-        assert (entry["models"], entry["laser"], entry["collision"]) == (count, laser, collision), kind
+        assert (entry["models"], entry["laser"], entry["sonar"], entry["collision"]) == counts, kind
     for entry in info["models"].values():  # what is in no layer has no body, or says why
-        assert entry["models"] - max(entry["laser"], entry["collision"]) <= sum(entry["skipped"].values())
+        in_some = max(entry["laser"], entry["sonar"], entry["collision"])
+        assert entry["models"] - in_some <= sum(entry["skipped"].values())
     assert len(info["warnings"]) == len(unsimulated), info["warnings"]
     for part in unsimulated:  # the simulated robot's fiducial finder, gripper and blobfinder
         assert sum(f"'{part}'" in w and "does not simulate" in w for w in info["warnings"]) == 1
+
+
+def test_the_world_report_says_what_the_sonar_sees(capsys: pytest.CaptureFixture[str]) -> None:
+    if not (STAGE_WORLDS / "everything.world").is_file():
+        pytest.skip("../shared/stage/worlds is not present")
+    assert main(["world", str(STAGE_WORLDS / "everything.world")]) == 0
+    text = capsys.readouterr().out
+    assert "seen by the laser at 0.33 m, 5.83 % by the sonar at 0.195 m, 5.89 % hit by the body" in text
+    assert "  trickedoutpioneer: 7, 0 seen by the laser, 7 by the sonar, 7 hit by the body\n" in text
 
 
 NUMBER = st.sampled_from(["0", "1", "-1", "0.5", "-0.3", "2.5", "90", "1e3", "1e9", "0.001", "-45"])
@@ -282,7 +306,7 @@ def test_random_models_rasterise_or_raise_the_project_error(models: list[str]) -
         except WallfollowError as err:
             assert err.where, str(err)
             return
-    assert loaded.grid.shape == loaded.body.shape
+    assert loaded.grid.shape == loaded.body.shape == loaded.sonar.shape
     assert loaded.grid.occupied.any()  # the room's walls at least
     for entry in loaded.models.values():
-        assert entry["models"] >= max(entry["laser"], entry["collision"])
+        assert entry["models"] >= max(entry["laser"], entry["sonar"], entry["collision"])

@@ -28,7 +28,8 @@ def add_world(subparsers: Subparsers) -> None:
         "world",
         help="inspect a world: extent, grid, robots, lasers, models, start poses, warnings",
         description="Load a built-in world, a Stage .world file or a ROS map_server .yaml and describe the "
-        "map wallfollow builds: what the laser sees, what the robot's body hits, per model kind.",
+        "map wallfollow builds: what the laser sees, what the sonar sees, what the robot's body hits, per "
+        "model kind.",
     )
     completes(
         p.add_argument(

@@ -21,7 +21,7 @@ if TYPE_CHECKING:  # matplotlib itself loads only when a PNG is drawn
 
 def world_info(loaded: LoadedMap) -> dict[str, Any]:
     """What ``wallfollow world --json`` prints: the map, its robots and lasers, its models (per kind, how
-    many went into the laser and collision layers, and why the others did not), start poses, warnings
+    many went into the laser, sonar and collision layers, and why the others did not), start poses, warnings
     (what cannot be simulated) and notes (what wallfollow simulates its own way).
 
     Raises:
@@ -40,7 +40,9 @@ def world_info(loaded: LoadedMap) -> dict[str, Any]:
         "bounds_m": list(grid.bounds_m),
         "obstacle_fraction": grid.obstacle_fraction,
         "collision_obstacle_fraction": loaded.body.obstacle_fraction,
+        "sonar_obstacle_fraction": loaded.sonar.obstacle_fraction,
         "laser_height_m": loaded.spec.laser_height_m,
+        "sonar_height_m": loaded.spec.sonar_height_m,
         "body_z_m": list(loaded.spec.body_z_m),
         "robots": [
             {
@@ -83,7 +85,8 @@ def format_world_info(info: dict[str, Any]) -> str:
         f"extent       {sx:.2f} m x {sy:.2f} m, x [{xmin:.2f}, {xmax:.2f}] m, y [{ymin:.2f}, {ymax:.2f}] m",
         f"grid         {ny} x {nx} cells (ny x nx) at {info['resolution_m']:g} m/cell",
         f"obstacles    {100.0 * info['obstacle_fraction']:.2f} % of cells seen by the laser at "
-        f"{info['laser_height_m']:.3g} m, {100.0 * info['collision_obstacle_fraction']:.2f} % hit by the "
+        f"{info['laser_height_m']:.3g} m, {100.0 * info['sonar_obstacle_fraction']:.2f} % by the sonar at "
+        f"{info['sonar_height_m']:.3g} m, {100.0 * info['collision_obstacle_fraction']:.2f} % hit by the "
         "body",
         f"collisions   {'on' if info['collisions'] else 'off (Stage 4 obstacle_return 0)'}",
         f"start poses  {info['start_poses']}",
@@ -101,8 +104,8 @@ def format_world_info(info: dict[str, Any]) -> str:
     for kind, m in info["models"].items():
         skipped = "; ".join(f"{n} skipped: {why}" for why, n in m["skipped"].items())
         lines.append(
-            f"  {kind}: {m['models']}, {m['laser']} seen by the laser, {m['collision']} hit by the body"
-            + (f"; {skipped}" if skipped else "")
+            f"  {kind}: {m['models']}, {m['laser']} seen by the laser, {m['sonar']} by the sonar, "
+            f"{m['collision']} hit by the body" + (f"; {skipped}" if skipped else "")
         )
     lines.append(f"warnings     {len(info['warnings'])}")
     lines.extend(f"  {w}" for w in info["warnings"])

@@ -1,5 +1,5 @@
 """Resolve a world (a built-in name, a Stage world file or a ROS map_server YAML) into a map: what the
-laser sees, what the robot's body hits, and what the file said."""
+laser sees, what the sonar sees, what the robot's body hits, and what the file said."""
 
 from __future__ import annotations
 
@@ -74,7 +74,7 @@ def resolve_world(name_or_path: str | Path) -> Path:
 
 @dataclass(frozen=True, eq=False)
 class LoadedMap:
-    """A world's contents and the two layers they make.
+    """A world's contents and the layers they make.
 
     Attributes:
         name: the built-in name or the file's stem.
@@ -84,8 +84,10 @@ class LoadedMap:
         warnings: what cannot be simulated.
         body_grid: what the robot's body hits, on the frame of ``grid`` (``grid`` itself when they agree).
         notes: what wallfollow simulates its own way.
-        models: per model kind, how many went into the laser and body layers and why others did not.
+        models: per model kind, how many went into the laser, sonar and body layers and why others did not.
         outside: cells of Stage ``boundary`` walls: the box of a map, not the walls of a building.
+        sonar_grid: what the sonar sees, on the frame of ``grid`` (``grid`` itself when they agree, and
+            always where the world has no models: a map_server map, a generated or a bitmap-only world).
         known_starts: a sampler on ``grid`` made before the map (the generator's): a start sampler with
             its parameters takes its results (``StartSampler.like``).
     """
@@ -99,6 +101,7 @@ class LoadedMap:
     notes: tuple[str, ...] = ()
     models: dict[str, dict[str, Any]] = field(default_factory=dict)
     outside: BoolArray | None = None
+    sonar_grid: OccupancyGrid | None = None
     known_starts: StartSampler | None = field(default=None, repr=False)
     _samplers: dict[tuple[float, float, str], StartSampler] = field(default_factory=dict, repr=False)
 
@@ -106,6 +109,11 @@ class LoadedMap:
     def body(self) -> OccupancyGrid:
         """What the robot's body hits."""
         return self.grid if self.body_grid is None else self.body_grid
+
+    @property
+    def sonar(self) -> OccupancyGrid:
+        """What the sonar sees."""
+        return self.grid if self.sonar_grid is None else self.sonar_grid
 
     def start_sampler(
         self, distance_m: float = 0.75, tolerance_m: float = 0.05, where: str | None = None
@@ -135,10 +143,20 @@ def _load_stage(path: Path, stage4_obstacle_return: bool, name: str, resolution_
     if (layers.laser.occupied | layers.body.occupied).all():
         raise WallfollowError("the map has no free space", str(path))
     body = None if layers.body is layers.laser else layers.body
+    sonar = None if layers.sonar is layers.laser else layers.sonar
     collisions = bool(layers.body.occupied.any())
     warnings = spec.warnings + _misplaced_robots(spec, layers.laser, layers.body)
     return LoadedMap(
-        name, spec, layers.laser, collisions, warnings, body, spec.notes, layers.report, layers.outside
+        name,
+        spec,
+        layers.laser,
+        collisions,
+        warnings,
+        body,
+        spec.notes,
+        layers.report,
+        layers.outside,
+        sonar_grid=sonar,
     )
 
 

@@ -6,8 +6,9 @@ model's ``pose`` shifted by its ``origin``; block z ranges are scaled so the tal
 model without blocks or bitmap is one unit square, so it is a box of its size. Children are placed relative
 to their parent, and stacked on its top (``stack_children 1``, Stage's default). ``obstacle_return`` (default
 1) makes the body stop robots; a negative ``ranger_return`` (Stage 4) or ``laser_return 0`` (Stage 3) makes it
-invisible to lasers. Which block goes into which of the simulator's two layers is decided later, against the
-laser's and the body's heights (:func:`in_laser_layer`, :func:`in_body_layer`), as Stage's 3-D blocks are.
+invisible to lasers (and sonars: both are Stage rangers). Which block goes into which of the simulator's
+layers is decided later, against the laser's, the sonar's and the body's heights (:func:`in_ranger_layer`,
+:func:`in_body_layer`), as Stage's 3-D blocks are.
 """
 
 from __future__ import annotations
@@ -95,15 +96,16 @@ class ModelSpec:
     where: str
     floorplan: bool  # a floorplan/map: Stage 4 lets robots through when it says obstacle_return 0
     obstacle_return: bool  # robots collide with it
-    ranger_visible: bool  # lasers see it
+    ranger_visible: bool  # rangers (lasers, sonars) see it
     blocks: tuple[BlockSpec, ...]
     bitmap: BitmapSpec | None
     no_body: str = ""  # why the model has no geometry ("" when it has some)
 
 
-def in_laser_layer(model: ModelSpec, z_m: tuple[float, float], laser_height_m: float) -> bool:
-    """Whether lasers at ``laser_height_m`` see a block of ``model`` spanning ``z_m`` (Stage's ray z test)."""
-    return model.ranger_visible and z_m[0] <= laser_height_m <= z_m[1]
+def in_ranger_layer(model: ModelSpec, z_m: tuple[float, float], height_m: float) -> bool:
+    """Whether a ranger (the laser, the sonar) whose rays run at ``height_m`` [m] sees a block of ``model``
+    spanning ``z_m`` (Stage's ray z test)."""
+    return model.ranger_visible and z_m[0] <= height_m <= z_m[1]
 
 
 def in_body_layer(
