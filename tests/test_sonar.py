@@ -1,17 +1,20 @@
 """The sonar region: Stage's p3dx_sonar rays against a naive oracle, its fast class against its full
-readings, the encoder's extra digit, the config's keys, and training with it."""
+readings, its own layer (what lies between its height and the laser's), the encoder's extra digit, the
+config's keys, and training with it."""
 
 from __future__ import annotations
 
 import dataclasses
 import math
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
 import pytest
 from gymnasium.spaces import Discrete
+from PIL import Image
 
-from tests import naive
+from tests import naive, naive_train
 from tests.conftest import random_grid
 from wallfollow.agent.hand_written import rule_table
 from wallfollow.app.env import WallFollowEnv
@@ -20,15 +23,21 @@ from wallfollow.errors import WallfollowError
 from wallfollow.experiments.plots import plot_value_function
 from wallfollow.experiments.sweepfile import load_sweep
 from wallfollow.run import runs
-from wallfollow.run.evaluate import evaluate_many
+from wallfollow.run.evaluate import evaluate_many, greedy_rollouts
 from wallfollow.sim.grid import OccupancyGrid
 from wallfollow.sim.laser import LaserSpec, RangeRegions
-from wallfollow.sim.sonar import P3DX_SONAR_POSES, SonarRegion
+from wallfollow.sim.maps import load_map
+from wallfollow.sim.sonar import CLEAR, NEAR, P3DX_SONAR_POSES, SonarRegion
 from wallfollow.sim.world import World
 from wallfollow.task.encoding import StateEncoder
 from wallfollow.task.reward import reward_table
+from wallfollow.task.task import WallFollowTask, WallFollowTasks, make_world
 
 PAPER_REGIONS = RangeRegions((-45.0, -15.0, 15.0, 75.0, 135.0), 0.5, 1.0)
+INCLUDE = Path(str(resources.files("wallfollow").joinpath("sim", "worlds", "wallfollow.inc")))
+# A box whose top (0.21 m) lies between the sonar's rays (0.2 m: the built-in Pioneer carries no sonar
+# ranger, so p3dx_sonar sits 0.03 m under its 0.22 m top, its rays 0.01 m up) and the laser's (0.23 m).
+LOW_BOX = 'model( name "low" pose [ 0.5 0 0 0 ] size [ 0.3 0.3 0.21 ] )\n'
 
 
 def _transducers(region: SonarRegion) -> np.ndarray:
@@ -104,6 +113,123 @@ def test_fast_sonar_class_equals_its_full_readings_and_leaves_the_laser_alone() 
         # The step's fast path gives the same as classify (no cycles: the robots stay put).
         _, stepped = with_sonar.step_classify(np.zeros((200, 2)), 0, PAPER_REGIONS)
         assert np.array_equal(stepped, classes)
+
+
+def _room(tmp_path: Path, models: str = "", name: str = "room.world") -> Path:
+    """A 6 m x 4 m room (0.1 m walls) with the built-in worlds' Pioneer 3DX and ``models``."""
+    walls = np.full((200, 300), 255, dtype=np.uint8)
+    walls[:5, :] = walls[-5:, :] = walls[:, :5] = walls[:, -5:] = 0
+    Image.fromarray(walls, mode="L").save(tmp_path / "room.png")
+    world = tmp_path / name
+    world.write_text(
+        f'include "{INCLUDE}"\n'
+        'floorplan( name "room" bitmap "room.png" size [ 6 4 0.5 ] )\n'
+        'pioneer3dx( name "robot" pose [ -2 0 0 0 ] sicklaser( pose [ 0 0 0 45 ] ) )\n' + models,
+        encoding="utf-8",
+    )
+    return world
+
+
+def _occupied(grid: OccupancyGrid, x_m: float, y_m: float) -> bool:
+    ix, iy = grid.world_to_cell(x_m, y_m)
+    return bool(grid.contains(ix, iy) and grid.occupied[int(iy), int(ix)])
+
+
+def test_a_box_between_the_sonar_and_the_laser_is_heard_and_hit_but_not_seen(tmp_path: Path) -> None:
+    loaded, empty = load_map(_room(tmp_path, LOW_BOX)), load_map(_room(tmp_path, name="empty.world"))
+    assert loaded.spec.laser_height_m == pytest.approx(0.23)
+    assert loaded.spec.sonar_height_m == pytest.approx(0.2)
+    assert not _occupied(loaded.grid, 0.5, 0.0)
+    assert _occupied(loaded.sonar, 0.5, 0.0) and _occupied(loaded.body, 0.5, 0.0)
+    assert loaded.models["model"] == {"models": 1, "laser": 0, "sonar": 1, "collision": 1, "skipped": {}}
+    front = SonarRegion((3, 4), 0.4)  # +10 and -10 deg, from x = 0.166 m: the box's face is 0.35 m ahead
+    cfg = apply_overrides(load_config("robust"), ["encoder.sonar=[3, 4]"])
+    world = make_world(cfg, loaded)
+    assert world.sonar == front and world.sonar_grid is loaded.sonar
+    blind = World(loaded.grid, body_grid=loaded.body, sonar=front)  # the sonar on the laser's layer
+    alone = make_world(cfg, empty)
+    pose = np.array([[0.0, 0.0, 0.0]])
+    for w in (world, blind, alone):
+        w.set_poses(pose)
+    classes = world.classify(PAPER_REGIONS)
+    assert classes[0, -1] == NEAR
+    assert blind.classify(PAPER_REGIONS)[0, -1] == CLEAR == alone.classify(PAPER_REGIONS)[0, -1]
+    assert np.array_equal(classes[:, :-1], alone.classify(PAPER_REGIONS)[:, :-1])  # the laser: no box
+    reading = world.sonar_scan()[0]
+    expected = (0.35 - 0.166) / math.cos(math.radians(10.0))
+    assert reading == pytest.approx([expected, expected], abs=loaded.grid.resolution_m)
+    stalled = np.zeros(1, dtype=np.bool_)
+    for _ in range(20):  # 1 s at 0.5 m/s: the body meets what the laser never showed
+        stalled |= world.step(np.array([[0.5, 0.0]]))
+    assert stalled[0] and world.poses[0, 0] < 0.35 - 0.2
+
+
+def test_the_sonar_layer_is_the_laser_layer_when_nothing_lies_between_their_heights(
+    tmp_path: Path,
+) -> None:
+    tall = load_map(_room(tmp_path, LOW_BOX.replace("0.21", "0.5")))
+    assert tall.sonar_grid is None and tall.sonar is tall.grid
+    cfg = apply_overrides(load_config("robust"), ["encoder.sonar=[6, 7]"])
+    for loaded in (tall, load_map("small_room"), load_map("generated:3")):
+        assert loaded.sonar is loaded.grid
+        world = make_world(cfg, loaded)
+        assert world.sonar_grid is world.grid
+        args = world.sonar_args
+        assert args is not None and args[0] is world.grid.free_radius  # no second field, no extra cost
+    with pytest.raises(WallfollowError, match="sonar layer"):
+        World(tall.grid, sonar_grid=OccupancyGrid(tall.grid.occupied[1:], 0.02, tall.grid.origin_m))
+
+
+def test_sonar_rays_on_their_own_layer_agree_with_naive_oracle() -> None:
+    """A sonar layer holding more than the laser's: readings and classes from it, the laser's from its own."""
+    rng = np.random.default_rng(13)
+    region = SonarRegion(tuple(range(16)), 0.4)
+    differ = 0
+    for _ in range(15):
+        grid = random_grid(rng, int(rng.integers(20, 50)), int(rng.integers(20, 50)), 0.03)
+        heard = OccupancyGrid(
+            grid.occupied | (rng.random(grid.shape) < 0.06), grid.resolution_m, grid.origin_m
+        )
+        xmin, ymin, xmax, ymax = grid.bounds_m
+        poses = np.stack(
+            [rng.uniform(xmin, xmax, 25), rng.uniform(ymin, ymax, 25), rng.uniform(-4, 4, 25)], 1
+        )
+        world = World(grid, n_robots=25, sonar=region, sonar_grid=heard)
+        plain = World(grid, n_robots=25, sonar=region)
+        got = world.sonar_scan(poses)
+        for n in range(25):
+            ref = naive.sonar_readings(heard, poses[n], _transducers(region), 0.1, 5.0)
+            assert np.all(np.abs(got[n] - ref) <= grid.resolution_m), (n, got[n], ref)
+        differ += int((np.abs(got - plain.sonar_scan(poses)) > grid.resolution_m).sum())
+        world.set_poses(poses)
+        plain.set_poses(poses)
+        classes = world.classify(PAPER_REGIONS)
+        assert np.array_equal(classes[:, -1], region.classify_readings(got))
+        assert np.array_equal(classes[:, :-1], plain.classify(PAPER_REGIONS)[:, :-1])
+    assert differ > 500  # the layers differ where it counts: the test reads the sonar's, not the laser's
+
+
+def test_compiled_rollouts_with_a_sonar_layer_equal_the_stepwise_loop(tmp_path: Path) -> None:
+    """The compiled episodes take the sonar's layer in its kernel group, as the stepwise loop does."""
+    boxes = "".join(
+        f"model( pose [ {x} {y} 0 0 ] size [ 0.3 0.3 0.21 ] )\n"
+        for x, y in ((-1.0, 1.6), (1.0, -1.6), (2.6, 0.0), (0.0, 0.0), (-2.6, 1.0), (1.5, 0.8), (-1.2, -0.8))
+    )
+    path = str(_room(tmp_path, boxes))
+    assert load_map(path).sonar_grid is not None
+    cfg = apply_overrides(load_config("robust"), ["encoder.sonar=[3, 4]"])  # the front: boxes ahead
+    rng = np.random.default_rng(3)
+    qs = np.stack([rule_table(StateEncoder(cfg.encoder)), rng.choice([0.0, 0.0, 1.0, -1.0], size=(162, 3))])
+    table_of = np.array([0, 1, 0, 1], dtype=np.int64)
+    tasks = WallFollowTasks(cfg, path, 30.0, 4)
+    starts = tasks.starts.sample(rng, 4)
+    fast = greedy_rollouts(tasks, qs, table_of, [np.random.default_rng([7, i]) for i in range(4)], starts)
+    task = WallFollowTask(cfg, path, 30.0)
+    for i, r in enumerate(fast):
+        slow = naive_train.stepwise_rollout(task, qs[table_of[i]], np.random.default_rng([7, i]), starts[i])
+        assert r.poses.tobytes() == slow.poses.tobytes() and r.states.tobytes() == slow.states.tobytes()
+        assert r.end == slow.end
+    assert sum(int((r.states >= 81).sum()) for r in fast) >= 10  # near the boxes the laser does not see
 
 
 def test_sonar_region_checks_its_input() -> None:

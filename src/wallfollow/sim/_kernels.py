@@ -237,13 +237,14 @@ def _classify_one(
 
 @njit(cache=True, inline="always")
 def _sonar_class(
-    free: np.ndarray, res: float, origin_x: float, origin_y: float, x: float, y: float, theta: float,
-    sonar: Any, region_min: np.ndarray,
+    res: float, origin_x: float, origin_y: float, x: float, y: float, theta: float, sonar: Any,
+    region_min: np.ndarray,
 ) -> int:  # fmt: skip
     """1 (near) if a transducer of ``sonar`` reads below near_m at (x, y, theta), else 0 (clear). Each is a
-    laser of one beam from its own pose, its region LOW below near_m: ``sonar`` = (origins (K, 2) [m], cos,
-    sin (K,) of the headings, the one beam's region [0], max range, near_m [m], a (1,) class buffer)."""
-    origins, sonar_cos, sonar_sin, one_region, max_range_m, near_m, one_class = sonar
+    laser of one beam from its own pose, its region LOW below near_m, traced in the sonar's own layer:
+    ``sonar`` = (the sonar layer's free radius, on the laser layer's frame; origins (K, 2) [m], cos, sin
+    (K,) of the headings, the one beam's region [0], max range, near_m [m], a (1,) class buffer)."""
+    free, origins, sonar_cos, sonar_sin, one_region, max_range_m, near_m, one_class = sonar
     for k in range(origins.shape[0]):
         _classify_one(
             free, res, origin_x, origin_y, x, y, theta, origins[k], sonar_cos[k : k + 1],
@@ -477,7 +478,8 @@ def step_and_classify(
 ) -> None:  # fmt: skip
     """One learning step for the robots at ``robots``: move ``cycles`` cycles in the body layer
     ``free_body``, then the fast state path in the laser layer ``free`` (one frame); others stay put.
-    With ``sonar`` (not None: numba compiles its branch only then) its class is the last column."""
+    With ``sonar`` (not None: numba compiles its branch only then; it carries the sonar's own layer) its
+    class is the last column."""
     region_min = np.empty(classes.shape[1])
     for j in range(robots.shape[0]):
         n = robots[j]
@@ -494,5 +496,5 @@ def step_and_classify(
         )  # fmt: skip
         if sonar is not None:
             classes[n, classes.shape[1] - 1] = _sonar_class(
-                free, res, origin_x, origin_y, x, y, th, sonar, region_min
+                res, origin_x, origin_y, x, y, th, sonar, region_min
             )

@@ -7,7 +7,9 @@ parent's pose, not from the body's ``origin``), and ``p3dxsonar``'s ``view [0.1 
 the default, and ``p3dxsonar`` sets no other) as one ray along the transducer's heading: the cone is only
 drawn. A reading is the ray's first hit, capped at the maximum range and floored at the minimum
 (``range = max(hit, range_min)``, Stage's ``ModelRanger::Update``). wallfollow does the same, each ray
-traced by the laser's own ray walk (``sim/_kernels._trace``).
+traced by the laser's own ray walk (``sim/_kernels._trace``) in the sonar's own layer: the ring stands
+0.03 m below the body's top, so its rays run at about 0.2 m, under the laser's, and meet what lies between
+(another Pioneer's 0.22 m body; ``sim/worldfile`` finds the height, ``sim/layers`` the layer).
 
 A region of transducers reads *near* when its smallest reading is below ``near_m``, else *clear*: one
 extra binary digit of the state, for the corner the laser cannot see.
@@ -88,7 +90,8 @@ class SonarRegion:
         return np.array([P3DX_SONAR_POSES[t][2] for t in self.transducers], dtype=np.float64)
 
     def kernel_args(self) -> tuple[Any, ...]:
-        """The kernels' sonar group (``sim/_kernels._sonar_class``): (origins (K, 2) [m], cos (K,), sin (K,)
+        """The transducers' part of the kernels' sonar group (``sim/_kernels._sonar_class``; the World puts
+        its sonar layer in front): (origins (K, 2) [m], cos (K,), sin (K,)
         of the headings, the one beam's region [0], max range [m], near_m [m], a (1,) class buffer). Each
         transducer is a one-beam laser at its own pose, its region LOW below near_m: the minimum range
         only floors a reading below near_m, so the class does not need it."""

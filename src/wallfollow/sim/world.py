@@ -46,8 +46,10 @@ class World:
         body_grid: what the robot's body collides with, on the frame of ``grid`` (None: ``grid``); a
             table's top may be above the laser, its legs in the way of the body.
         sonar: transducers of the Pioneer's sonar ring read as one more region (near / clear), the last
-            column of the classes (None: none; the fast path then runs the laser's code alone). The
-            sonar sees the laser's layer. It needs a noise-free laser (its class comes from the fast path).
+            column of the classes (None: none; the fast path then runs the laser's code alone). It needs
+            a noise-free laser (its class comes from the fast path).
+        sonar_grid: what the sonar sees, on the frame of ``grid`` (None: ``grid``); its rays run lower
+            than the laser's and meet another Pioneer's 0.22 m body, which the laser passes over.
     """
 
     def __init__(
@@ -60,17 +62,23 @@ class World:
         cycle_s: float = CYCLE_S,
         body_grid: OccupancyGrid | None = None,
         sonar: SonarRegion | None = None,
+        sonar_grid: OccupancyGrid | None = None,
     ) -> None:
         if n_robots < 1:
             raise WallfollowError(f"a world needs at least one robot, got {n_robots}")
         if not cycle_s > 0:
             raise WallfollowError(f"cycle_s must be positive, got {cycle_s}")
         body = grid if body_grid is None else body_grid
-        same_frame = body.shape == grid.shape and body.origin_m == grid.origin_m
-        if not (same_frame and body.resolution_m == grid.resolution_m):
-            raise WallfollowError("the body layer must have the laser layer's shape, resolution and origin")
+        heard = grid if sonar_grid is None else sonar_grid
+        for name, layer in (("body", body), ("sonar", heard)):
+            same_frame = layer.shape == grid.shape and layer.origin_m == grid.origin_m
+            if not (same_frame and layer.resolution_m == grid.resolution_m):
+                raise WallfollowError(
+                    f"the {name} layer must have the laser layer's shape, resolution and origin"
+                )
         self.grid = grid
         self.body_grid = body
+        self.sonar_grid = heard
         self.robot = robot or RobotModel()
         self.laser = laser or LaserSpec()
         if sonar is not None and self.laser.noise_std_m > 0:
@@ -78,7 +86,9 @@ class World:
                 "a sonar region needs a noise-free laser (its class comes from the fast path)"
             )
         self.sonar = sonar
-        self._sonar = None if sonar is None else sonar.kernel_args()
+        # The kernels' sonar group: the sonar layer's free radius (on the laser layer's frame), then the
+        # transducers' (SonarRegion.kernel_args). Only a world with a sonar computes that layer's field.
+        self._sonar = None if sonar is None else (heard.free_radius, *sonar.kernel_args())
         self.collisions = collisions
         self.cycle_s = float(cycle_s)
         self.max_substep_m = grid.resolution_m / 2.0  # no footprint point moves more than this per sub-step
@@ -243,23 +253,25 @@ class World:
 
     @property
     def sonar_args(self) -> tuple[Any, ...] | None:
-        """The kernels' sonar group (``SonarRegion.kernel_args``), None without a sonar."""
+        """The kernels' sonar group: (the sonar layer's free radius, *``SonarRegion.kernel_args``), None
+        without a sonar."""
         return self._sonar
 
     def sonar_scan(self, poses: FloatArray | None = None) -> FloatArray:
         """Full readings [m] (k, transducers) of the sonar region's transducers at poses (k, 3), or at the
-        robots' poses; the robots stay put."""
+        robots' poses, traced in the sonar layer; the robots stay put."""
         if self.sonar is None or self._sonar is None:
             raise WallfollowError("this world has no sonar")
         arr = self._poses if poses is None else np.asarray(poses, dtype=np.float64).reshape(-1, 3)
         arr = np.ascontiguousarray(arr)
         if not np.isfinite(arr).all():
             raise WallfollowError("sonar poses must be finite")
-        origins, cos, sin, _, max_range_m = self._sonar[:5]
+        free, origins, cos, sin, _, max_range_m = self._sonar[:6]
         out = np.empty((arr.shape[0], origins.shape[0]))
         one = np.empty((arr.shape[0], 1))
+        heard = (free, self._res, self._ox, self._oy)
         for k in range(origins.shape[0]):  # each transducer a one-beam laser at its own pose
-            _kernels.scan(*self._map, arr, origins[k], cos[k : k + 1], sin[k : k + 1], max_range_m, one)
+            _kernels.scan(*heard, arr, origins[k], cos[k : k + 1], sin[k : k + 1], max_range_m, one)
             out[:, k] = one[:, 0]
         floored: FloatArray = np.maximum(out, self.sonar.min_range_m)
         return floored

@@ -96,6 +96,7 @@ def make_world(cfg: Config, loaded: LoadedMap, n_robots: int = 1) -> World:
         cfg.episode.cycle_s,
         body_grid=loaded.body_grid,
         sonar=StateEncoder(cfg.encoder).sonar,
+        sonar_grid=loaded.sonar_grid,
     )
 
 
