@@ -35,8 +35,10 @@ WORLD_KEYS = {
     "notes",
     "models",
     "laser_height_m",
+    "sonar_height_m",
     "body_z_m",
     "collision_obstacle_fraction",
+    "sonar_obstacle_fraction",
 }
 
 
@@ -71,6 +73,8 @@ def test_world_office_json_in_subprocess() -> None:
     assert info["resolution_m"] == pytest.approx(0.02)
     assert info["bounds_m"] == pytest.approx([-10.0, -7.0, 10.0, 7.0])
     assert 0.01 < info["obstacle_fraction"] < 0.5
+    assert info["sonar_obstacle_fraction"] == info["obstacle_fraction"]  # a floorplan alone: one layer
+    assert info["sonar_height_m"] == pytest.approx(0.2)  # p3dx_sonar 0.03 m under the 0.22 m top
     assert info["start_poses"] > 1000
     assert info["collisions"] is True
     assert all(isinstance(w, str) for w in info["warnings"])
