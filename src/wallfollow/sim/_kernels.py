@@ -240,10 +240,9 @@ def _sonar_class(
     res: float, origin_x: float, origin_y: float, x: float, y: float, theta: float, sonar: Any,
     region_min: np.ndarray,
 ) -> int:  # fmt: skip
-    """1 (near) if a transducer of ``sonar`` reads below near_m at (x, y, theta), else 0 (clear). Each is a
-    laser of one beam from its own pose, its region LOW below near_m, traced in the sonar's own layer:
-    ``sonar`` = (the sonar layer's free radius, on the laser layer's frame; origins (K, 2) [m], cos, sin
-    (K,) of the headings, the one beam's region [0], max range, near_m [m], a (1,) class buffer)."""
+    """1 (near) if a transducer of ``sonar`` reads below near_m at (x, y, theta), else 0 (clear): each a laser
+    of one beam from its own pose, LOW below near_m, in the sonar's layer. ``sonar`` = (that layer's free
+    radius, on the laser's frame; origins (K, 2) [m], cos, sin (K,), region [0], max range, near_m, buf)."""
     free, origins, sonar_cos, sonar_sin, one_region, max_range_m, near_m, one_class = sonar
     for k in range(origins.shape[0]):
         _classify_one(
