@@ -39,8 +39,8 @@ from wallfollow.agent import _kernels as agent_kernels
 from wallfollow.sim import _kernels as sim_kernels
 from wallfollow.task import _kernels as task_kernels
 
-NEED_UNIFORMS, NEED_NOISE, NEED_TIE = -1, -2, -3  # events; an ended episode returns its end code (> 0)
-STEP, UPDATE, FIRST = 0, 1, 2  # where a learner is in its loop (``learn``)
+NEED_UNIFORMS, NEED_NOISE, NEED_TIE, NEED_START = -1, -2, -3, -4  # events; an ended episode: its end code
+STEP, UPDATE, FIRST, SENSE = 0, 1, 2, 3  # where a learner is in its loop (``learn``)
 
 # --- a numba cache keyed on this file and every package module it imports --------------------------------
 
@@ -227,14 +227,14 @@ def learn(
     """Run learner n = ``learners[j]`` (robot n of the task) until its episode ends or it needs a draw:
     ``status[j]`` = the end code, ``NEED_UNIFORMS`` or ``NEED_NOISE``.
 
-    With ``rng``, the Generator of the one learner of ``learners``, the kernel draws from it itself what the
-    caller would (blocks of uniforms; and a start pose, see ``more``), the same values in the same order,
-    and never returns ``NEED_UNIFORMS``. ``more`` = (start candidates (K, 3), epsilon of every episode of the
-    curriculum (E,), episode index in it (L,), episodes the learner may still begin here (L,), start poses
-    (L, 3), the log of the episodes ended here (L, B, 7): start x, y, theta, steps, return, distance, end
-    code; its rows used (L,)): while the learner's count is positive, an ended episode is logged
-    and the next one begins here, as ``train.py`` begins one: a start pose drawn uniformly over the
-    candidates, sensed, the tracks and traces reset.
+    With ``rng``, the Generator of the one learner of ``learners``, the kernel draws its blocks of uniforms
+    from it itself, the same values in the same order (it never returns ``NEED_UNIFORMS``). ``more`` =
+    (epsilon of every episode of the curriculum (E,), episode index in it (L,), episodes the learner may
+    still begin here (L,), start poses (L, 3), the log of the episodes ended here (L, B, 7): start x, y,
+    theta, steps, return, distance, end code; its rows used (L,)): while the learner's count is positive,
+    an ended episode is logged and the next one begun (``_next_episode``), and the kernel returns
+    ``NEED_START``: the caller draws the start pose into ``starts`` and calls again, and the episode goes
+    on from there (sensed, its first action), as ``train.py`` begins one.
 
     ``task`` is ``WallFollowTasks.kernel_args()``; ``learner`` = (update code, ``Learner.tables``,
     (alpha, gamma, decay, keep)); ``behaviour`` = (uniforms (L, block, 2), pairs used (L,)); ``episode`` =
@@ -253,15 +253,24 @@ def learn(
     for j in range(learners.shape[0]):
         n = learners[j]
         while True:
-            if phase[n] == STEP:  # the step; its outcome kept while the next action waits for uniforms
-                if noise is None:
+            if phase[n] == STEP or phase[n] == SENSE:  # the step (its outcome kept while the next action
+                if noise is None:  # waits for uniforms), or an episode's first sensing (a step of 0 cycles)
                     # The step of _noisy_step by the fast path, written out here (see _unpack).
                     commands[n, 0], commands[n, 1], one[0] = table[a[n], 0], table[a[n], 1], n
+                    held = cycles if phase[n] == STEP else cycles - cycles  # one call site: compiled once
+                    if phase[n] == SENSE and more is not None:  # at the start pose the caller drew
+                        starts = more[3]
+                        poses[n, 0], poses[n, 1] = starts[n, 0], starts[n, 1]
+                        poses[n, 2] = (starts[n, 2] + np.pi) % (2 * np.pi) - np.pi  # as World.set_poses
                     sim_kernels.step_and_classify(
-                        free_body, free, res, ox, oy, poses, commands, cycle_s, cycles, footprint, radius_m,
+                        free_body, free, res, ox, oy, poses, commands, cycle_s, held, footprint, radius_m,
                         substep_m, collide, mount, beam_cos, beam_sin, region_of_beam, max_range_m, low_m,
                         high_m, sonar, one, stalled, classes,
                     )  # fmt: skip
+                    if phase[n] == SENSE:
+                        s[n] = task_kernels.begin_one(n, classes, poses, rules, tracks)
+                        phase[n] = FIRST
+                        continue
                     p_state[n], p_reward[n], p_end[n] = task_kernels.rule_one(
                         n, a[n], classes, stalled, poses, rules, tracks
                     )
@@ -295,36 +304,44 @@ def learn(
             ret[n] += r
             s[n], a[n] = s2, a2  # easy to overlook
             if end != task_kernels.RUNNING:
-                if rng is None or more is None or more[3][n] <= 0:
+                if rng is None or more is None or more[2][n] <= 0:
                     status[j] = end
                     break
-                # The episode is logged and the next begins here (the caller's end_episodes and begin).
-                candidates, epsilons, index, budget, starts, log, logged = more
-                row = log[n, logged[n]]
-                row[0], row[1], row[2], row[3] = starts[n, 0], starts[n, 1], starts[n, 2], tracks[2][n]
-                row[4], row[5], row[6] = ret[n], tracks[5][n], end
-                logged[n] += 1
-                budget[n] -= 1
-                index[n] += 1
-                eps[n] = epsilons[index[n]]
-                pick = rng.integers(0, candidates.shape[0], size=1)[0]  # StartSampler.sample's draw
-                for c in range(3):
-                    starts[n, c] = candidates[pick, c]
-                poses[n, 0], poses[n, 1] = starts[n, 0], starts[n, 1]
-                poses[n, 2] = (starts[n, 2] + np.pi) % (2 * np.pi) - np.pi  # as World.set_poses wraps it
-                one[0] = n
-                sim_kernels.step_and_classify(
-                    free_body, free, res, ox, oy, poses, commands, cycle_s, 0, footprint, radius_m,
-                    substep_m, collide, mount, beam_cos, beam_sin, region_of_beam, max_range_m, low_m,
-                    high_m, sonar, one, stalled, classes,
-                )  # fmt: skip
-                s[n] = task_kernels.begin_one(n, classes, poses, rules, tracks)
-                e[n] = 0.0  # Learner.begin_episode
-                n_live[n] = 0
-                q_old[n] = 0.0
-                used[n] = uniforms.shape[1]  # EpsilonGreedyBehaviour.restart
-                phase[n] = FIRST
-                ret[n] = 0.0
+                _next_episode(n, end, more, episode, learner[1], behaviour, tracks)
+                status[j] = NEED_START
+                break
+
+
+@_kernel
+def _next_episode(
+    n: int,
+    end: int,
+    more: tuple[Any, ...],
+    episode: tuple[Any, ...],
+    tables: tuple[Any, ...],
+    behaviour: tuple[Any, ...],
+    tracks: tuple[Any, ...],
+) -> None:
+    """Learner n's episode that ended with ``end`` logged and its next one begun, as the caller's
+    end_episodes and begin do (``learn``'s ``more``): it senses first (``SENSE``) where the caller puts it.
+    A function of its own, called once an episode."""
+    epsilons, index, budget, starts, log, logged = more
+    eps, ret, phase = episode[2], episode[3], episode[4]
+    e, q_old, live, n_live = tables[1], tables[2], tables[4], tables[5]
+    row = log[n, logged[n]]
+    row[0], row[1], row[2], row[3] = starts[n, 0], starts[n, 1], starts[n, 2], tracks[2][n]
+    row[4], row[5], row[6] = ret[n], tracks[5][n], end
+    logged[n] += 1
+    budget[n] -= 1
+    index[n] += 1
+    eps[n] = epsilons[index[n]]
+    for i in range(n_live[n]):  # Learner.begin_episode: the listed traces are the nonzero ones
+        e[n, live[n, i, 0], live[n, i, 1]] = 0.0
+    n_live[n] = 0
+    q_old[n] = 0.0
+    behaviour[1][n] = behaviour[0].shape[1]  # EpsilonGreedyBehaviour.restart
+    phase[n] = SENSE  # sensed where it stands, then its first action
+    ret[n] = 0.0
 
 
 # --- greedy rollouts of many robots, each on its own Q table ---------------------------------------------

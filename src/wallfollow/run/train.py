@@ -172,8 +172,12 @@ def train_many(
         for k, idx in groups:
             if book.more is not None:  # each learner alone, its draws made in the kernel from its Generator
                 for i in idx.tolist():
-                    _kernels.learn(compiled[k], learner, draws, book.episode, None, book.one[i], book.status,
-                                   rngs[i], book.more_args(k))  # fmt: skip
+                    while True:  # an episode ended and the next begun in the kernel: its start pose here
+                        _kernels.learn(compiled[k], learner, draws, book.episode, None, book.one[i],
+                                       book.status, rngs[i], book.more)  # fmt: skip
+                        if book.status[0] != _kernels.NEED_START:
+                            break
+                        book.starts[i] = tasks[k].starts.sample(rngs[i], 1)[0]
                     book.absorb(i, tasks[k])  # the episodes that ended and began in the kernel
                     book.end_episodes(tasks[k], book.one[i], book.status)
                 continue
@@ -252,11 +256,6 @@ class _Learners:
                 self.replay[i] = (ck.replay_stage, ck.replay_starts)
             else:  # a run directory always has a checkpoint
                 self.savers[i].save(agent.q[i], agent.visits[i], self.rngs[i], [], 0)
-
-    def more_args(self, k: int) -> tuple[Any, ...]:
-        """``learn``'s ``more`` for stage k: its start candidates first."""
-        assert self.more is not None
-        return (self.tasks[k].starts.candidates, *self.more)
 
     def absorb(self, i: int, task: WallFollowTasks) -> None:
         """Log the episodes of learner i that ended in the kernel (the next one begun there each time)."""

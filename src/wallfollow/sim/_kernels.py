@@ -417,7 +417,7 @@ def _wrap_angle(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
-@_no_runtime  # not inlined: no reference counts in its sub-step loop
+@njit(cache=True, inline="always")
 def _move_one(
     free: np.ndarray, res: float, origin_x: float, origin_y: float,
     pose: np.ndarray, v_mps: float, w_radps: float, dt_s: float, cycles: int, footprint: np.ndarray,

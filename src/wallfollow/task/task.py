@@ -184,6 +184,9 @@ class WallFollowTasks:
         self.high_run = np.zeros(n_robots, dtype=np.int64)  # HIGH readings in a row, counted per step
         self._xy = np.zeros((n_robots, 2))
         self._poses = self.world.poses_view
+        # The kernels' own (writable) poses: the compiled rules read them, with the types the compiled
+        # episodes pass, so each rule compiles once (a read-only view would be another signature).
+        self._kernel_poses = self.world.kernel_args(self.regions)[4]
         self._powers = self.encoder.powers
         self._noisy_classes = np.zeros((n_robots, self.encoder.n_regions), dtype=np.int8)
         # The rules' constants and each robot's episode so far, as the compiled rules take them.
@@ -232,7 +235,7 @@ class WallFollowTasks:
             poses = np.stack([self.starts.sample(rngs[i], 1)[0] for i in robots.tolist()])
         self.world.set_poses(np.asarray(poses, dtype=np.float64).reshape(-1, 3), robots)
         classes = self._sense(robots, rngs)
-        _kernels.begin_tracks(robots, classes, self._poses, self._rules, self._tracks)
+        _kernels.begin_tracks(robots, classes, self._kernel_poses, self._rules, self._tracks)
         return self.states[robots]
 
     def step(
@@ -259,7 +262,16 @@ class WallFollowTasks:
         k = robots.size
         states, rewards, ends = np.empty(k, dtype=np.int64), np.empty(k), np.empty(k, dtype=np.int8)
         n_done = _kernels.task_rules(
-            robots, actions, classes, stalled, self._poses, self._rules, self._tracks, states, rewards, ends
+            robots,
+            actions,
+            classes,
+            stalled,
+            self._kernel_poses,
+            self._rules,
+            self._tracks,
+            states,
+            rewards,
+            ends,
         )
         return Steps(states, rewards, ends, (ends == STALL) | (ends == LOST_WALL), int(n_done))
 
