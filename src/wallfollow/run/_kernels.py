@@ -250,6 +250,7 @@ def learn(
      region_of_beam, max_range_m, low_m, high_m, poses, stalled, classes, cycle_s, commands, table, cycles,
      rules, tracks, sonar, one) = _unpack(task, np.empty(1, np.int64))  # fmt: skip
     scratch = _scratch(task)
+    region_min = scratch[1]
     for j in range(learners.shape[0]):
         n = learners[j]
         while True:
@@ -265,7 +266,7 @@ def learn(
                     sim_kernels.step_and_classify(
                         free_body, free, res, ox, oy, poses, commands, cycle_s, held, footprint, radius_m,
                         substep_m, collide, mount, beam_cos, beam_sin, region_of_beam, max_range_m, low_m,
-                        high_m, sonar, one, stalled, classes,
+                        high_m, sonar, one, stalled, classes, region_min,
                     )  # fmt: skip
                     if phase[n] == SENSE:
                         s[n] = task_kernels.begin_one(n, classes, poses, rules, tracks)
@@ -387,6 +388,7 @@ def roll_out(
      region_of_beam, max_range_m, low_m, high_m, poses, stalled, classes, cycle_s, commands, table, cycles,
      rules, tracks, sonar, one) = _unpack(task, np.empty(1, np.int64))  # fmt: skip
     scratch = _scratch(task)
+    region_min = scratch[1]
     steps, states = tracks[2], tracks[3]
     for j in range(robots.shape[0]):
         n = robots[j]
@@ -402,7 +404,7 @@ def roll_out(
                 sim_kernels.step_and_classify(
                     free_body, free, res, ox, oy, poses, commands, cycle_s, cycles, footprint, radius_m,
                     substep_m, collide, mount, beam_cos, beam_sin, region_of_beam, max_range_m, low_m, high_m,
-                    sonar, one, stalled, classes,
+                    sonar, one, stalled, classes, region_min,
                 )  # fmt: skip
                 s2, r, end = task_kernels.rule_one(n, a, classes, stalled, poses, rules, tracks)
             else:

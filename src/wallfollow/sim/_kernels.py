@@ -458,7 +458,7 @@ def _move_one(
     return False
 
 
-@njit(cache=True)
+@_no_runtime
 def move(
     free: np.ndarray, res: float, origin_x: float, origin_y: float,
     poses: np.ndarray, commands: np.ndarray, dt_s: float, cycles: int, footprint: np.ndarray,
@@ -474,20 +474,19 @@ def move(
         )  # fmt: skip
 
 
-@njit(cache=True)
+@_no_runtime
 def step_and_classify(
     free_body: np.ndarray, free: np.ndarray, res: float, origin_x: float, origin_y: float,
     poses: np.ndarray, commands: np.ndarray, dt_s: float, cycles: int, footprint: np.ndarray,
     radius_m: float, max_substep_m: float, collide: bool,
     mount: np.ndarray, beam_cos: np.ndarray, beam_sin: np.ndarray,
     region_of_beam: np.ndarray, max_range_m: float, low_m: float, high_m: float, sonar: Any,
-    robots: np.ndarray, stalled: np.ndarray, classes: np.ndarray,
+    robots: np.ndarray, stalled: np.ndarray, classes: np.ndarray, region_min: np.ndarray,
 ) -> None:  # fmt: skip
     """One learning step for the robots at ``robots``: move ``cycles`` cycles in the body layer
     ``free_body``, then the fast state path in the laser layer ``free`` (one frame); others stay put.
     With ``sonar`` (not None: numba compiles its branch only then; it carries the sonar's own layer) its
-    class is the last column."""
-    region_min = np.empty(classes.shape[1])
+    class is the last column. ``region_min``: scratch of one float per region or more."""
     for j in range(robots.shape[0]):
         n = robots[j]
         stalled[n] = _move_one(

@@ -103,6 +103,7 @@ class World:
         self._regions: RangeRegions | None = None
         self._region_of_beam = np.zeros(0, dtype=np.int64)
         self._classes = np.zeros((n_robots, 0), dtype=np.int8)
+        self._region_min = np.empty(0)
         self._beam_cos = self.laser.beam_cos
         self._beam_sin = self.laser.beam_sin
         self._max_range_m = float(self.laser.max_range_m)
@@ -246,6 +247,7 @@ class World:
                 raise WallfollowError(f"laser regions {[m + 1 for m in missing]} contain no beam")
             self._regions, self._region_of_beam = regions, rob
             self._classes = np.empty((self.n_robots, self.n_classes(regions)), dtype=np.int8)
+            self._region_min = np.empty(self.n_classes(regions))  # the fast path's scratch
 
     def n_classes(self, regions: RangeRegions) -> int:
         """Columns of the classes: the laser's regions, and the sonar's last if there is one."""
@@ -304,7 +306,7 @@ class World:
         _kernels.step_and_classify(
             self._body_map[0], *self._map, self._poses, np.zeros((self.n_robots, 2)), self.cycle_s, 0,
             *self._body, *self._beams, self._region_of_beam, self._max_range_m, low, high, self._sonar,
-            self._robots(robots), stalled, out,
+            self._robots(robots), stalled, out, self._region_min,
         )  # fmt: skip
         return out
 
@@ -335,7 +337,7 @@ class World:
         _kernels.step_and_classify(
             self._body_map[0], *self._map, self._poses, cmd, self.cycle_s, int(cycles), *self._body,
             *self._beams, self._region_of_beam, self._max_range_m, regions.low_m, regions.high_m,
-            self._sonar, self._robots(robots), self._stalled, classes,
+            self._sonar, self._robots(robots), self._stalled, classes, self._region_min,
         )  # fmt: skip
         if copy:
             return self._stalled.copy(), classes.copy()
