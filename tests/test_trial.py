@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 
 from wallfollow.agent.policy import GreedyPolicy
+from wallfollow.config import StageConfig
 from wallfollow.config_io import apply_overrides, load_config
 from wallfollow.errors import WallfollowError
 from wallfollow.experiments.plots import plot_run
@@ -129,3 +130,17 @@ def test_the_runner_refuses_an_unknown_backend_and_a_missing_ray(monkeypatch: py
     monkeypatch.setitem(sys.modules, "ray", None)  # import ray -> ImportError
     with pytest.raises(WallfollowError, match=r"pip install 'wallfollow\[ray\]'"):
         run_all(square, [1], backend="ray")
+
+
+def test_work_bounds_every_episode_probe_and_rollout_by_its_cap(tmp_path: Path) -> None:
+    spec = tiny_spec(tmp_path)
+    per_seed = sum(st.episodes * st.max_episode_s for st in spec.cfg.stages) + 2 * 10.0 + 2 * 10.0
+    assert spec.work_s == 2 * per_seed
+    replay = StageConfig("replay", "small_room", 3, 0.1, 10.0, "failure_replay", 4, 30.0, 2.0)
+    longer = dataclasses.replace(spec, cfg=dataclasses.replace(spec.cfg, stages=(*spec.cfg.stages, replay)))
+    assert longer.work_s == spec.work_s + 2 * (3 * 10.0 + 4 * 30.0)
+    # What the longest-first order is for: a generalist's 5 seeds outlast a 20-seed robust sweep trial,
+    # though they count fewer episodes.
+    general = TrialSpec(load_config("generalist"), tuple(range(5)), "g", spec.points, "test")
+    robust = TrialSpec(load_config("robust"), tuple(range(20)), "r", spec.points, "test")
+    assert general.work_s > robust.work_s and general.units < robust.units

@@ -2,8 +2,9 @@
 (``paper``, ``robust`` and ``generalist`` by default), beside the hand-written rule, in one report.
 
 Each config's seeds train in lockstep, in blocks of seeds that run side by side (one trial each,
-``trial.py``, on ``runner.py``'s pool), into ``OUT/CONFIG/seed-N/`` (Q snapshots every
-``snapshot_every`` episodes); then every seed's greedy policy runs from K seeded start poses:
+``trial.py``, on ``runner.py``'s pool; one block a config with ``--beyond``, whose sweeps fill the pool),
+into ``OUT/CONFIG/seed-N/`` (Q snapshots every ``snapshot_every`` episodes); then every seed's greedy
+policy runs from K seeded start poses:
 
 * after stage 1 (600 episodes for the paper): small_room (Fig. 2) and office (Fig. 4);
 * after the last stage (648 for the paper): office (Fig. 5), hospital (Fig. 6), and small_room for the
@@ -136,7 +137,7 @@ def seed_blocks(seeds: int, blocks: int) -> list[tuple[int, ...]]:
 def plan_trials(
     out: Path, cfgs: dict[str, Config], seeds: int, evals: EvalSpec, jobs: int
 ) -> list[ConfigTrial]:
-    """Each config's seeds split into ``jobs`` lockstep trials, so that every job has work; the rule
+    """Each config's seeds split into ``jobs`` lockstep trials (blocks of seeds); the rule
     (named ``RULE``), which does not learn, is one trial of seed 0."""
     trials = []
     for name, cfg in cfgs.items():
@@ -210,12 +211,15 @@ def _reproduce_into(
     everything = dict(configs.learned)
     if configs.rule is not None:
         everything[RULE] = configs.rule
-    trials = sorted(plan_trials(out, everything, seeds, evals, jobs), key=lambda t: -t.trial.units)
+    # With --beyond the sweeps' trials keep every process busy, so each config trains in one block (a
+    # generated stage's maps are built once); else in one block per process, so that each has work.
+    blocks = 1 if beyond else jobs
+    trials = sorted(plan_trials(out, everything, seeds, evals, blocks), key=lambda t: -t.trial.work_s)
     results: list[dict[str, Any]] = []  # the longest trials first, so the pool is not left with one
     extra: list[str] = []
     if beyond:  # the sweeps' trials and these on one pool
         seeds_b = None if beyond_seeds is None else list(range(beyond_seeds))
-        ours = [ExtraWork(config_trial, t, t.trial.units, results.extend) for t in trials]
+        ours = [ExtraWork(config_trial, t, t.trial.units, results.extend, t.trial.work_s) for t in trials]
         swept = run_beyond(out / "beyond", beyond, jobs, overrides, seeds_b, evals.starts,
                            evals.caps_s["office"], show_progress, ours)  # fmt: skip
         extra = beyond_section(swept, out / "beyond", out)

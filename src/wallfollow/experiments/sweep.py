@@ -248,6 +248,7 @@ class ExtraWork:
     item: Any
     units: int
     done: Callable[[Any], None]
+    work_s: float = 0.0  # how long it runs, as TrialSpec.work_s: the longest work starts first
 
 
 def _run_once_each(
@@ -270,7 +271,8 @@ def _run_once_each(
     jobs_list: list[tuple[int, Any, Any]] = [(i, sweep_trial, specs[i]) for i in runs.values()]
     jobs_list += [(-1 - j, x.work, x.item) for j, x in enumerate(extra)]  # negative: extra work
     units = {i: specs[i].trial.units for i in runs.values()} | {-1 - j: x.units for j, x in enumerate(extra)}
-    jobs_list.sort(key=lambda job: -units[job[0]])
+    work = {i: specs[i].trial.work_s for i in runs.values()} | {-1 - j: x.work_s for j, x in enumerate(extra)}
+    jobs_list.sort(key=lambda job: -work[job[0]])
     with progress_bar(desc, sum(units.values()), UNITS, show_progress) as bar:
         for i, result in run_all(
             _numbered, jobs_list, jobs, backend, bar, lambda j: units[j[0]], show_progress

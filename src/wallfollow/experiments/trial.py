@@ -70,6 +70,18 @@ class TrialSpec:
         episodes = sum(st.episodes for st in self.cfg.stages)
         return len(self.seeds) * (episodes + sum(p.starts for p in self.points))
 
+    @property
+    def work_s(self) -> float:
+        """A bound on the simulated seconds [s] the trial runs, to start the longest trials first: every
+        episode and failure-replay probe to its cap, every evaluation rollout to its cap. (Counting
+        episodes instead put a generalist's 5 seeds, the longest work of ``reproduce --beyond``, last.)"""
+        per_seed = 0.0
+        for st in self.cfg.stages:
+            probes_s = st.replay_probes * st.replay_probe_s if st.starts == "failure_replay" else 0.0
+            per_seed += st.episodes * st.max_episode_s + probes_s
+        per_seed += sum(p.starts * p.cap_s for p in self.points)
+        return len(self.seeds) * per_seed
+
 
 @dataclass(frozen=True)
 class SeedResult:
