@@ -262,7 +262,7 @@ def learn(
                     if phase[n] == SENSE and more is not None:  # at the start pose the caller drew
                         starts = more[3]
                         poses[n, 0], poses[n, 1] = starts[n, 0], starts[n, 1]
-                        poses[n, 2] = (starts[n, 2] + np.pi) % (2 * np.pi) - np.pi  # as World.set_poses
+                        poses[n, 2] = sim_kernels.wrap_angle(starts[n, 2])  # as World.set_poses does
                     sim_kernels.step_and_classify(
                         free_body, free, res, ox, oy, poses, commands, cycle_s, held, footprint, radius_m,
                         substep_m, collide, mount, beam_cos, beam_sin, region_of_beam, max_range_m, low_m,

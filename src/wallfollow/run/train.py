@@ -177,7 +177,7 @@ def train_many(
                                        book.status, rngs[i], book.more)  # fmt: skip
                         if book.status[0] != _kernels.NEED_START:
                             break
-                        book.starts[i] = tasks[k].starts.sample(rngs[i], 1)[0]
+                        book.starts[i] = book.start_pose(i, k, tasks[k])
                     book.absorb(i, tasks[k])  # the episodes that ended and began in the kernel
                     book.end_episodes(tasks[k], book.one[i], book.status)
                 continue
@@ -261,18 +261,24 @@ class _Learners:
         """Log the episodes of learner i that ended in the kernel (the next one begun there each time)."""
         assert self.more is not None
         log, logged = self.more[4], self.more[5]
-        r, cfg = self.results[i], self.cfg
-        for row in log[i, : logged[i]].tolist():
-            k, episode, epsilon = self.plan[len(r.episodes)]
-            x, y, theta, steps_f, ret, distance_m, end = row
-            steps = int(steps_f)
-            sim_s = steps * task.state_s
-            r.episodes.append(EpisodeLog(cfg.stages[k].name, episode, x, y, theta, steps, sim_s, ret,
-                                         distance_m, ENDS[int(end)], epsilon))  # fmt: skip
-            r.states += steps
+        for x, y, theta, steps, ret, distance_m, end in log[i, : logged[i]].tolist():
+            entry = self._append(i, task, (x, y, theta), int(steps), ret, distance_m, int(end))
             if self.progress is not None:
-                self.progress(i, r.episodes[-1], r.states)
+                self.progress(i, entry, self.results[i].states)
         logged[i] = 0
+
+    def _append(
+        self, i: int, task: WallFollowTasks, start: tuple[float, float, float], steps: int, ret: float,
+        distance_m: float, end: int,
+    ) -> EpisodeLog:  # fmt: skip
+        """Learner i's next episode of the curriculum, ended with ``end``, added to its log and counts."""
+        r = self.results[i]
+        k, episode, epsilon = self.plan[len(r.episodes)]
+        log = EpisodeLog(self.cfg.stages[k].name, episode, *start, steps, steps * task.state_s, ret,
+                         distance_m, ENDS[end], epsilon)  # fmt: skip
+        r.episodes.append(log)
+        r.states += steps
+        return log
 
     def unfinished(self) -> list[int]:
         return [i for i, r in enumerate(self.results) if len(r.episodes) < len(self.plan)]
@@ -296,14 +302,14 @@ class _Learners:
                 if self.more is not None:  # where each is in the curriculum, how many may begin in the kernel
                     p = np.array([len(self.results[i].episodes) for i in idx.tolist()], dtype=np.int64)
                     self.more[1][idx], self.more[2][idx] = p, self.runs_ahead[p]
-                self.starts[idx] = [self._start_pose(i, k, task) for i in idx.tolist()]
+                self.starts[idx] = [self.start_pose(i, k, task) for i in idx.tolist()]
                 self.s[idx] = task.reset(idx, self.rngs, self.starts[idx])
                 self.agent.begin_episode(idx)  # traces <- 0
                 self.behaviour.restart(idx)  # the first action draws a fresh block of uniforms
                 self.phase[idx] = _kernels.FIRST
                 self.ret[idx] = 0.0
 
-    def _start_pose(self, i: int, k: int, task: WallFollowTasks) -> NDArray[np.float64]:
+    def start_pose(self, i: int, k: int, task: WallFollowTasks) -> NDArray[np.float64]:
         stage = self.cfg.stages[k]
         if stage.starts == "failure_replay":
             if self.replay[i][0] != k:  # entering the stage: probe the greedy policy for its failures
@@ -329,13 +335,10 @@ class _Learners:
 
     def _finish(self, i: int, task: WallFollowTasks, end: int) -> bool:
         r, cfg = self.results[i], self.cfg
-        k, episode, epsilon = self.plan[len(r.episodes)]
         x, y, theta = self.starts[i].tolist()
-        steps = int(task.steps[i])
-        log = EpisodeLog(cfg.stages[k].name, episode, x, y, theta, steps, steps * task.state_s,
-                         float(self.ret[i]), float(task.distance_m[i]), ENDS[end], epsilon)  # fmt: skip
-        r.episodes.append(log)
-        r.states += log.steps
+        log = self._append(i, task, (x, y, theta), int(task.steps[i]), float(self.ret[i]),
+                           float(task.distance_m[i]), end)  # fmt: skip
+        episode = log.episode
         snapshot = is_snapshot(cfg, episode, len(self.plan))
         if snapshot:
             _snapshot(r, self.agent, i, episode, self.runs[i])

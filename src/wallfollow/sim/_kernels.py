@@ -412,7 +412,7 @@ def _near_obstacle(
 
 
 @njit(cache=True, inline="always")
-def _wrap_angle(a: float) -> float:
+def wrap_angle(a: float) -> float:
     """Angle [rad] wrapped to [-pi, pi)."""
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
@@ -453,7 +453,7 @@ def _move_one(
                 return True
         x = nx_
         y = ny_
-        th = _wrap_angle(nth)
+        th = wrap_angle(nth)
     pose[0], pose[1], pose[2] = x, y, th
     return False
 

@@ -183,7 +183,6 @@ class WallFollowTasks:
         self.was_good = np.zeros(n_robots, dtype=np.bool_)
         self.high_run = np.zeros(n_robots, dtype=np.int64)  # HIGH readings in a row, counted per step
         self._xy = np.zeros((n_robots, 2))
-        self._poses = self.world.poses_view
         # The kernels' own (writable) poses: the compiled rules read them, with the types the compiled
         # episodes pass, so each rule compiles once (a read-only view would be another signature).
         self._kernel_poses = self.world.kernel_args(self.regions)[4]
