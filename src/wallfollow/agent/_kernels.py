@@ -1,21 +1,35 @@
 """The agent's numba kernels: the epsilon-greedy behaviour and the table updates of L tabular learners.
 
 Arithmetic only; ``agent/behaviour.py`` and the learners (``agent/base.py``) validate and allocate.
-Compiled with bounds checks; their numpy oracles are in ``tests/naive_learners.py`` and agree bit for bit.
+Compiled with bounds checks, the per-learner ones without numba's runtime (they allocate nothing, so no
+reference counts per call); their numpy oracles are in ``tests/naive_learners.py`` and agree bit for bit.
 The per-learner functions (:func:`act_one`, :func:`update_one`) are called both by the batched kernels here
 and by the compiled episodes of ``run/_kernels.py``, so the two cannot drift apart.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any, TypeVar, cast
+
 import numpy as np
 from numba import njit
+
+_F = TypeVar("_F", bound=Callable[..., Any])
+
+
+def _no_runtime(fn: _F) -> _F:
+    """``njit(cache=True, boundscheck=True)`` without numba's runtime (option ``_nrt``): no reference counts
+    for the per-learner functions, which allocate nothing and run once or more per learning step."""
+    options: dict[str, Any] = {"cache": True, "boundscheck": True, "_nrt": False}
+    return cast(_F, njit(**options)(fn))
+
 
 # The table update a learner runs, read by :func:`update_one`; each learner class names its own.
 SARSA_LAMBDA, TRUE_ONLINE_SARSA, Q_LEARNING, WATKINS_Q, EXPECTED_SARSA, COUNT_ONLY = range(6)
 
 
-@njit(cache=True)
+@_no_runtime
 def act_one(q: np.ndarray, n: int, state: int, epsilon: float, u0: float, u1: float) -> int:
     """Learner n's action in ``state`` from two uniforms in [0, 1): a uniformly random action from u1
     when u0 < epsilon, else the greedy action, ties broken uniformly by u1."""
@@ -74,7 +88,7 @@ def epsilon_greedy(
 # tenth of the table), and skipping the zeros changes no bit (0 * decay is 0; Q + step * 0 is Q).
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _scale(e: np.ndarray, live: np.ndarray, n_live: np.ndarray, n: int, factor: float) -> None:
     """e <- factor * e for learner n. Only its listed (nonzero) traces are touched, since the rest stay
     0; a trace that reaches 0 leaves the list, so listed <=> nonzero holds after every call."""
@@ -89,7 +103,7 @@ def _scale(e: np.ndarray, live: np.ndarray, n_live: np.ndarray, n: int, factor: 
     n_live[n] = kept
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _mark(e: np.ndarray, live: np.ndarray, n_live: np.ndarray, n: int, s: int, a: int, keep: float) -> None:
     """The visit of (s, a): e(s, a) <- keep * e(s, a) + 1 (>= 1), listed if it was 0."""
     if e[n, s, a] == 0.0:
@@ -98,7 +112,7 @@ def _mark(e: np.ndarray, live: np.ndarray, n_live: np.ndarray, n: int, s: int, a
     e[n, s, a] = keep * e[n, s, a] + 1.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _add_scaled(
     q: np.ndarray, e: np.ndarray, live: np.ndarray, n_live: np.ndarray, n: int, step: float
 ) -> None:
@@ -109,7 +123,7 @@ def _add_scaled(
         q[n, x, y] += step * e[n, x, y]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _max(q: np.ndarray, n: int, s: int) -> float:
     """max_b Q(s, b) of learner n (a loop: the same number as ``ndarray.max``, and quicker to compile)."""
     best = q[n, s, 0]
@@ -119,7 +133,7 @@ def _max(q: np.ndarray, n: int, s: int) -> float:
     return best
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _expected(q: np.ndarray, n: int, s2: int, epsilon: float) -> float:
     """sum_b pi(b | s2) Q(s2, b) for the epsilon-greedy policy of :func:`act_one` (ties share its greedy
     mass equally)."""
@@ -137,7 +151,7 @@ def _expected(q: np.ndarray, n: int, s2: int, epsilon: float) -> float:
     return expected
 
 
-@njit(cache=True, boundscheck=True)
+@_no_runtime
 def update_one(
     code: int,
     q: np.ndarray,

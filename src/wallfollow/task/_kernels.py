@@ -1,7 +1,7 @@
 """The task's numba kernels: the paper's episode rules (state, eq. 3 reward, lost wall, time cap).
 
 Arithmetic only; ``task/task.py`` documents the rules, validates and allocates. Compiled with bounds
-checks. :func:`rule_one` (a step) and :func:`begin_one` (an episode's start) are called both by the batched
+checks, the per-robot ones without numba's runtime. :func:`rule_one` (a step) and :func:`begin_one` (an episode's start) are called both by the batched
 :func:`task_rules` and :func:`begin_tracks` here and by the compiled episodes of ``run/_kernels.py``, so
 the rules exist once.
 
@@ -15,15 +15,26 @@ states, xy, distance_m): each robot's episode so far, updated in place.
 from __future__ import annotations
 
 import math
-from typing import Any
+from collections.abc import Callable
+from typing import Any, TypeVar, cast
 
 import numpy as np
 from numba import njit
 
+_F = TypeVar("_F", bound=Callable[..., Any])
+
+
+def _no_runtime(fn: _F) -> _F:
+    """``njit(cache=True, boundscheck=True)`` without numba's runtime (option ``_nrt``): no reference counts
+    for the per-robot rules, which allocate nothing and run once per robot and step."""
+    options: dict[str, Any] = {"cache": True, "boundscheck": True, "_nrt": False}
+    return cast(_F, njit(**options)(fn))
+
+
 RUNNING, STALL, LOST_WALL, TIME = 0, 1, 2, 3  # end codes; stall and lost wall terminate, time truncates
 
 
-@njit(cache=True, boundscheck=True)
+@_no_runtime
 def rule_one(
     n: int,
     a: int,
@@ -83,7 +94,7 @@ def task_rules(
     return ended
 
 
-@njit(cache=True, boundscheck=True)
+@_no_runtime
 def begin_one(
     n: int, classes: np.ndarray, poses: np.ndarray, rules: tuple[Any, ...], tracks: tuple[Any, ...]
 ) -> int:
