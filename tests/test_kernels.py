@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 
 from tests import naive
 from tests.conftest import box_grid, random_grid
+from wallfollow.sim import _kernels as sim_kernels
 from wallfollow.sim.grid import OccupancyGrid
 from wallfollow.sim.laser import LaserSpec, RangeRegions, cast_rays
 from wallfollow.sim.world import World
@@ -70,6 +71,31 @@ def test_fast_state_path_equals_discretised_full_scan_on_random_grids() -> None:
             regions = RangeRegions((-45.0, -15.0, 15.0, 75.0, 135.0), float(rng.uniform(0.1, 0.6)), 1.0)
             full = regions.classify_ranges(world.scan(), laser.bearings_deg)
             assert np.array_equal(world.classify(regions), full)
+
+
+def test_rays_that_stay_inside_the_grid_skip_its_clipping_with_the_same_bits() -> None:
+    """``_trace`` of a ray whose whole reach is inside the grid (``_boxed``) skips the clipping to the
+    grid box and computes its divisions late; it must give the clipped trace's distance bit for bit."""
+    rng = np.random.default_rng(11)
+    grid = random_grid(rng, 240, 200, fill=0.02)
+    free = grid.free_radius
+    ny, nx = free.shape
+    t_max = 30.0  # cells
+    checked = 0
+    while checked < 5000:
+        gx, gy = float(rng.uniform(0, nx)), float(rng.uniform(0, ny))
+        if not sim_kernels._boxed(free, gx, gy, t_max):
+            continue
+        t0 = sim_kernels._free_start(free, gx, gy)
+        for angle in rng.uniform(-math.pi, math.pi, 10):
+            c, s = math.cos(angle), math.sin(angle)
+            boxed = sim_kernels._trace(free, grid.resolution_m, gx, gy, c, s, t_max, t0, True)
+            clipped = sim_kernels._trace(free, grid.resolution_m, gx, gy, c, s, t_max, t0, False)
+            assert boxed == clipped or (math.isinf(boxed) and math.isinf(clipped)), (gx, gy, angle)
+            checked += 1
+    # Near the edges the test says no, and rays are clipped.
+    assert not sim_kernels._boxed(free, t_max, ny / 2, t_max)
+    assert not sim_kernels._boxed(free, nx / 2, ny - t_max - 0.5, t_max)
 
 
 def test_straight_line_spin_in_place_and_arc() -> None:

@@ -29,6 +29,7 @@ import numpy as np
 from numba import njit
 
 _INF = math.inf
+_TWO_PI = 2.0 * math.pi
 _F = TypeVar("_F", bound=Callable[..., Any])
 
 
@@ -46,51 +47,57 @@ _DDA_EXIT_CELLS = 2.5  # leave the cell walk for sphere tracing where the free r
 @njit(cache=True, inline="always")
 def _trace(
     free: np.ndarray, res: float, gx: float, gy: float, c: float, s: float, t_max_cells: float,
-    t_start_cells: float,
+    t_start_cells: float, boxed: bool,
 ) -> float:  # fmt: skip
     """Distance [cells] from (gx, gy) [cells] along unit direction (c, s) to the first obstacle cell.
 
     Returns inf if there is none within ``t_max_cells``. (gx, gy) are grid coordinates: metres from the
     grid origin divided by the resolution. ``t_start_cells`` is a distance known to be free of obstacles
-    in every direction (:func:`_free_start`), shared by all beams of one scan.
+    in every direction (:func:`_free_start`), shared by all beams of one scan. ``boxed``: the disc of
+    radius ``t_max_cells`` around (gx, gy) lies inside the grid more than a cell deep (:func:`_boxed`),
+    so the ray cannot leave the grid before its end and the clipping to the grid box is skipped.
 
     One piece on purpose (longer than our functions usually are): the sphere phase and the cell phase
     hand each other the ray's position (t, ix, iy) every few cells, in the simulator's innermost loop;
     as two functions that state would cross a call boundary at every hand-over.
     """
     ny, nx = free.shape
-    # Per-ray constants of the cell walk: direction of each step, and the ray length per cell crossed.
-    inv_c = 1.0 / c if c != 0.0 else _INF
-    inv_s = 1.0 / s if s != 0.0 else _INF
-    step_x = 1 if c > 0.0 else (-1 if c < 0.0 else 0)
-    step_y = 1 if s > 0.0 else (-1 if s < 0.0 else 0)
-    dt_x = abs(inv_c)
-    dt_y = abs(inv_s)
-    # The part of the ray inside the grid box [0, nx] x [0, ny] (slab method).
-    t_in = 0.0
+    # Per-ray constants of the cell walk (the ray length per cell crossed), computed when first needed:
+    # a ray through open space never walks cells, and its divisions are saved.
+    inv_c = inv_s = 0.0
+    walked = False
     t_out = _INF
-    if c > 0.0:
-        t_in = max(t_in, -gx * inv_c)
-        t_out = min(t_out, (nx - gx) * inv_c)
-    elif c < 0.0:
-        t_in = max(t_in, (nx - gx) * inv_c)
-        t_out = min(t_out, -gx * inv_c)
-    elif gx < 0.0 or gx >= nx:
-        return _INF
-    if s > 0.0:
-        t_in = max(t_in, -gy * inv_s)
-        t_out = min(t_out, (ny - gy) * inv_s)
-    elif s < 0.0:
-        t_in = max(t_in, (ny - gy) * inv_s)
-        t_out = min(t_out, -gy * inv_s)
-    elif gy < 0.0 or gy >= ny:
-        return _INF
-    if t_in > t_out or t_in > t_max_cells:
-        return _INF
-
-    t = max(t_in, t_start_cells)
+    if not boxed:
+        # The part of the ray inside the grid box [0, nx] x [0, ny] (slab method).
+        inv_c = 1.0 / c if c != 0.0 else _INF
+        inv_s = 1.0 / s if s != 0.0 else _INF
+        walked = True
+        t_in = 0.0
+        if c > 0.0:
+            t_in = max(t_in, -gx * inv_c)
+            t_out = min(t_out, (nx - gx) * inv_c)
+        elif c < 0.0:
+            t_in = max(t_in, (nx - gx) * inv_c)
+            t_out = min(t_out, -gx * inv_c)
+        elif gx < 0.0 or gx >= nx:
+            return _INF
+        if s > 0.0:
+            t_in = max(t_in, -gy * inv_s)
+            t_out = min(t_out, (ny - gy) * inv_s)
+        elif s < 0.0:
+            t_in = max(t_in, (ny - gy) * inv_s)
+            t_out = min(t_out, -gy * inv_s)
+        elif gy < 0.0 or gy >= ny:
+            return _INF
+        if t_in > t_out or t_in > t_max_cells:
+            return _INF
+        t = max(t_in, t_start_cells)
+    else:
+        t = t_start_cells  # t_in is 0 inside the box, and t_start_cells >= 0
     if t > t_max_cells or t >= t_out:
         return _INF
+    step_x = 1 if c > 0.0 else (-1 if c < 0.0 else 0)
+    step_y = 1 if s > 0.0 else (-1 if s < 0.0 else 0)
     while True:
         # Sphere phase: jump through the free disc around the current point.
         px = gx + t * c
@@ -109,6 +116,12 @@ def _trace(
             continue
 
         # Cell phase: exact Amanatides-Woo walk from the current cell.
+        if not walked:
+            inv_c = 1.0 / c if c != 0.0 else _INF
+            inv_s = 1.0 / s if s != 0.0 else _INF
+            walked = True
+        dt_x = abs(inv_c)
+        dt_y = abs(inv_s)
         t_next_x = t + (ix + (1 if c > 0.0 else 0) - px) * inv_c if step_x != 0 else _INF
         t_next_y = t + (iy + (1 if s > 0.0 else 0) - py) * inv_s if step_y != 0 else _INF
         while True:
@@ -127,6 +140,14 @@ def _trace(
                 return t
             if v - 1.0 > _DDA_EXIT_CELLS:
                 break
+
+
+@njit(cache=True, inline="always")
+def _boxed(free: np.ndarray, gx: float, gy: float, t_max_cells: float) -> bool:
+    """Whether every ray of at most ``t_max_cells`` from (gx, gy) [cells] stays more than a cell inside
+    the grid (then :func:`_trace` need not clip rays to it)."""
+    ny, nx = free.shape
+    return t_max_cells + 1.0 < gx < nx - t_max_cells - 1.0 and t_max_cells + 1.0 < gy < ny - t_max_cells - 1.0
 
 
 @njit(cache=True, inline="always")
@@ -151,7 +172,7 @@ def cast_rays(
         gx = (starts[i, 0] - origin_x) / res
         gy = (starts[i, 1] - origin_y) / res
         t0 = _free_start(free, gx, gy)
-        t = _trace(free, res, gx, gy, math.cos(angles[i]), math.sin(angles[i]), t_max, t0)
+        t = _trace(free, res, gx, gy, math.cos(angles[i]), math.sin(angles[i]), t_max, t0, False)
         out[i] = min(t * res, max_range_m)
 
 
@@ -173,10 +194,11 @@ def scan(
         gx = (poses[n, 0] + mount[0] * ct - mount[1] * st - origin_x) / res
         gy = (poses[n, 1] + mount[0] * st + mount[1] * ct - origin_y) / res
         t0 = _free_start(free, gx, gy)
+        boxed = _boxed(free, gx, gy, t_max)
         for b in range(beam_cos.shape[0]):
             c = beam_cos[b] * ct - beam_sin[b] * st
             s = beam_sin[b] * ct + beam_cos[b] * st
-            t = _trace(free, res, gx, gy, c, s, t_max, t0)
+            t = _trace(free, res, gx, gy, c, s, t_max, t0, boxed)
             out[n, b] = min(t * res, max_range_m)
 
 
@@ -215,6 +237,7 @@ def _classify_one(
         region_min[r] = _INF
     cutoff_cells = cutoff_m / res
     t0 = _free_start(free, gx, gy)
+    boxed = _boxed(free, gx, gy, cutoff_cells)  # every beam's bound is at most the cut-off
     low_cells = low_m / res
     # Once a region reads within [low_m, high_m], a nearer beam changes its class only by reading below
     # low_m, so the rest of its beams are traced no further than that (a hair further, so that rounding
@@ -231,7 +254,7 @@ def _classify_one(
             continue
         c = beam_cos[b] * ct - beam_sin[b] * st
         s = beam_sin[b] * ct + beam_cos[b] * st
-        t = _trace(free, res, gx, gy, c, s, bound, t0)
+        t = _trace(free, res, gx, gy, c, s, bound, t0, boxed)
         if t < region_min[r]:
             region_min[r] = t
     for r in range(n_regions):
@@ -413,8 +436,12 @@ def _near_obstacle(
 
 @njit(cache=True, inline="always")
 def wrap_angle(a: float) -> float:
-    """Angle [rad] wrapped to [-pi, pi)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
+    """Angle [rad] wrapped to [-pi, pi): ``(a + pi) % (2 pi) - pi``. The remainder of a value already in
+    [0, 2 pi) is that value exactly, so it is only computed outside (a library call, once per cycle)."""
+    shifted = a + math.pi
+    if not 0.0 <= shifted < _TWO_PI:
+        shifted = shifted % _TWO_PI
+    return shifted - math.pi
 
 
 @njit(cache=True, inline="always")
