@@ -1,9 +1,9 @@
 """The task's numba kernels: the paper's episode rules (state, eq. 3 reward, lost wall, time cap).
 
 Arithmetic only; ``task/task.py`` documents the rules, validates and allocates. Compiled with bounds
-checks, the per-robot ones without numba's runtime. :func:`rule_one` (a step) and :func:`begin_one` (an episode's start) are called both by the batched
-:func:`task_rules` and :func:`begin_tracks` here and by the compiled episodes of ``run/_kernels.py``, so
-the rules exist once.
+checks, the per-robot ones without numba's runtime. :func:`rule_one` (a step) and :func:`begin_one` (an
+episode's start) are called both by the batched :func:`task_rules` and :func:`begin_tracks` here and by the
+compiled episodes of ``run/_kernels.py``, so the rules exist once.
 
 ``rules`` = (powers, reward_classes, rewards, stall_reward, good, high, lost_states, max_states): the
 encoder's digit weights 3**i, the reward region's class of every state, the eq. 3 table
