@@ -96,6 +96,22 @@ def test_reproduce_is_independent_of_jobs(tmp_path: Path) -> None:
 
     assert evals(tmp_path / "one") == evals(tmp_path / "two")
 
+    # The figures and animations, drawn in one process or on a pool, are the same files and the same
+    # report, but for the runs' wall times.
+    def report(p: Path) -> str:  # all but the last section, the runs and their training wall times
+        return (p / "report.md").read_text().split("## Runs")[0]
+
+    def figures(p: Path) -> dict[str, bytes]:
+        return {f.name: f.read_bytes() for f in sorted((p / "figures").iterdir()) if f.suffix == ".png"}
+
+    assert report(tmp_path / "one") == report(tmp_path / "two")
+    assert figures(tmp_path / "one") == figures(tmp_path / "two")
+    assert len(figures(tmp_path / "one")) >= 8  # Figs. 2-6 and the curves, the rule's two trajectories
+    gifs = [
+        sorted(f.name for f in (p / "figures").glob("*.gif")) for p in (tmp_path / "one", tmp_path / "two")
+    ]
+    assert gifs[0] == gifs[1] == ["hand_written-office.gif", "robust-office.gif"]
+
 
 def test_reproduce_refuses_a_stage_end_that_is_not_a_snapshot(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]

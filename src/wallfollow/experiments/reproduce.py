@@ -231,5 +231,5 @@ def _reproduce_into(
     results.sort(key=lambda r: (order.index(r["config"]), r["seed"]))
     plans = {name: eval_plan(cfg) for name, cfg in everything.items()}
     return write_report(
-        out, results, configs, plans, evals.starts, evals.caps_s, evals.seed, list(overrides), extra
+        out, results, configs, plans, evals.starts, evals.caps_s, evals.seed, list(overrides), extra, jobs
     )

@@ -23,6 +23,7 @@ from wallfollow.experiments.plots import (
     plot_trajectories,
     plot_value_function,
 )
+from wallfollow.experiments.runner import Report, run_all
 from wallfollow.experiments.stats import EXPLAINED, cell, over_seeds
 from wallfollow.run.evaluate import load_trajectories
 from wallfollow.run.rundir import RunDir, atomic_write_text, load_q
@@ -82,10 +83,11 @@ def write_report(
     eval_seed: int,
     overrides: list[str],
     extra: Sequence[str] = (),
+    jobs: int = 1,
 ) -> Path:
-    """``OUT/report.md`` and ``OUT/results.json`` (and the figures); returns the report's path. ``plans``:
-    each config's (snapshot episode, world) evaluations, stage 1's end first and the last one's last
-    (the rule's, under ``RULE``, all at episode 0)."""
+    """``OUT/report.md`` and ``OUT/results.json`` (and the figures, drawn on ``jobs`` processes); returns the
+    report's path. ``plans``: each config's (snapshot episode, world) evaluations, stage 1's end first and
+    the last one's last (the rule's, under ``RULE``, all at episode 0)."""
     cfgs = configs.learned
     seeds = sorted({r["seed"] for r in results if r["config"] != RULE})
     rule = " and the hand-written rule as the line to beat" if configs.rule is not None else ""
@@ -103,11 +105,15 @@ def write_report(
     ]
     stages = {name: (plan[0][0], plan[-1][0]) for name, plan in plans.items() if name in cfgs}
     lines += _summary(results, configs, plans, starts)
+    pieces = [_Figures(out, results, name, stages[name], seeds, cfg) for name, cfg in cfgs.items()]
+    if configs.rule is not None:
+        pieces.append(_Figures(out, results, RULE, (plans[RULE][-1][0],) * 2, seeds, None))
+    figures = dict(run_all(draw_figures, pieces, jobs))  # each config's figures in a process of its own
     for name in cfgs:
         lines += _config_table(results, name, plans[name], len(seeds), cfgs[name])
-        lines += _config_figures(out, results, name, stages[name], seeds, cfgs[name])
+        lines += figures[name]
     if configs.rule is not None:
-        lines += _rule_section(out, results, plans[RULE])
+        lines += _rule_section(results, plans[RULE]) + figures[RULE]
     lines += claims_section(results, stages)
     lines += list(extra)
     lines += _settings(configs)
@@ -213,10 +219,10 @@ def _config_table(
     return [*lines, *_metric_table(results, name, keys, n_seeds), ""]
 
 
-def _rule_section(out: Path, results: Results, plan: list[tuple[int, str]]) -> list[str]:
-    """The hand-written rule's table and its trajectories in office and hospital (as Figs. 5 and 6)."""
+def _rule_section(results: Results, plan: list[tuple[int, str]]) -> list[str]:
+    """The hand-written rule's heading and table (its figures: :func:`_rule_figures`)."""
     keys = [f"{e}-{w}" for e, w in plan]
-    lines = [
+    return [
         f"## Config `{RULE}`",
         "",
         "The hand-written rule (`agent/hand_written.py`): a fixed action for each of the 81 states, on "
@@ -226,10 +232,15 @@ def _rule_section(out: Path, results: Results, plan: list[tuple[int, str]]) -> l
         *_metric_table(results, RULE, keys, 1, [w for _, w in plan]),
         "",
     ]
+
+
+def _rule_figures(out: Path, results: Results, episode: int) -> list[str]:
+    """The rule's trajectories in office and hospital (as Figs. 5 and 6), at its evaluations' ``episode``."""
+    lines: list[str] = []
     run = RunDir(out / RULE / "seed-0")
     evals = next(r for r in results if r["config"] == RULE)["evals"]
     for world in ("office", "hospital"):
-        key = f"{plan[-1][0]}-{world}"
+        key = f"{episode}-{world}"
         if key in evals:
             caption = f"The rule in {world}"
             p = _trajectory_figure(out, run, RULE, key, f"{RULE}: {caption}", evals[key])
@@ -247,6 +258,27 @@ def _trajectory_figure(out: Path, run: RunDir, name: str, key: str, title: str, 
     trajectories = load_trajectories(run.path / "eval" / f"{key}.npz")
     png = out / "figures" / f"{name}-{key}.png"
     return plot_trajectories(grid.occupied, grid.bounds_m, trajectories, png, title)
+
+
+@dataclass(frozen=True)
+class _Figures:
+    """What one config's figures are drawn from (``cfg`` None: the hand-written rule's, at ``stages[1]``)."""
+
+    out: Path
+    results: Results
+    name: str
+    stages: tuple[int, int]
+    seeds: list[int]
+    cfg: Config | None
+
+
+def draw_figures(piece: _Figures, report: Report | None = None) -> tuple[str, list[str]]:
+    """(config name, its figures' lines in the report), the PNGs written into ``OUT/figures``: a piece of
+    work for ``runner.run_all`` (``report`` is not told anything: a piece is one unit)."""
+    if piece.cfg is None:
+        return piece.name, _rule_figures(piece.out, piece.results, piece.stages[1])
+    args = (piece.out, piece.results, piece.name, piece.stages, piece.seeds, piece.cfg)
+    return piece.name, _config_figures(*args)
 
 
 def _config_figures(

@@ -4,6 +4,7 @@ report as ``report.md`` and as one self-contained ``report.html`` with an animat
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 from wallfollow.app.animations import animate_configs
@@ -35,7 +36,10 @@ def run(args: argparse.Namespace) -> int:
         force=args.force,
         rule=args.rule,
     )
-    animations = animate_configs(args.out, args.animation_s, seed=args.eval_seed) if args.animation_s else {}
+    animations = {}
+    if args.animation_s:
+        jobs = args.jobs if args.jobs is not None else (os.cpu_count() or 1)
+        animations = animate_configs(args.out, args.animation_s, seed=args.eval_seed, jobs=jobs)
     page = write_report_html(args.out, animations)
     print(f"wrote {report} and {page} in {time.perf_counter() - t0:.0f} s")
     return EXIT_OK
