@@ -167,6 +167,31 @@ def test_footprint_never_overlaps_an_obstacle_at_top_speed(seed: int, n_blocks: 
             assert not naive.polygon_overlaps_grid(grid, naive.footprint_at(footprint, p), squares)
 
 
+def test_an_edge_the_distance_field_proves_clear_touches_no_obstacle_cell() -> None:
+    """``_edge_clear`` lets the collision test skip a footprint edge's cell walk; wherever it says clear,
+    the walk (``_segment_hits``) must find nothing, so skipping it never changes a collision."""
+    rng = np.random.default_rng(12)
+    occupied = rng.random((200, 200)) < 0.002  # sparse cells, so that many edges are provably clear
+    grid = OccupancyGrid(occupied, 0.02, (0.0, 0.0))
+    free, res = grid.free_radius, grid.resolution_m
+    footprint = World(grid).robot.footprint
+    k = footprint.shape[0]
+    proved = 0
+    hits = 0
+    for _ in range(3000):
+        gx, gy, th = rng.uniform(-5, 205), rng.uniform(-5, 205), rng.uniform(-4, 4)
+        ct, st = math.cos(th), math.sin(th)
+        pts = [(gx + (fx * ct - fy * st) / res, gy + (fx * st + fy * ct) / res) for fx, fy in footprint]
+        for i in range(k):
+            (px, py), (qx, qy) = pts[i - 1], pts[i]
+            hit = sim_kernels._segment_hits(free, px, py, qx, qy)
+            hits += hit
+            if sim_kernels._edge_clear(free, px, py, footprint, i, k, res):
+                proved += 1
+                assert not hit, (gx, gy, th, i)
+    assert proved > 5000 and hits > 100  # both cases occur often
+
+
 def test_collision_check_agrees_with_oracle() -> None:
     rng = np.random.default_rng(9)
     grid = random_grid(rng, 60, 60, 0.01)

@@ -367,11 +367,28 @@ def _collides(
     for i in range(k):
         qx = gx + (footprint[i, 0] * ct - footprint[i, 1] * st) / res
         qy = gy + (footprint[i, 0] * st + footprint[i, 1] * ct) / res
-        if _segment_hits(free, px, py, qx, qy):
+        if not _edge_clear(free, px, py, footprint, i, k, res) and _segment_hits(free, px, py, qx, qy):
             return True
         px = qx
         py = qy
     return False
+
+
+@njit(cache=True, inline="always")
+def _edge_clear(
+    free: np.ndarray, px: float, py: float, footprint: np.ndarray, i: int, k: int, res: float
+) -> bool:
+    """True where the distance field proves footprint edge i-1 -> i, starting at (px, py) [cells], clear
+    of obstacle cells: its start cell's clearance exceeds the edge's length, so every point of the edge
+    lies in that free disc (and :func:`_segment_hits` would find nothing)."""
+    ny, nx = free.shape
+    ix = int(math.floor(px))
+    iy = int(math.floor(py))
+    if not (0 <= ix < nx and 0 <= iy < ny):
+        return False
+    ex = footprint[i, 0] - footprint[i - 1 if i > 0 else k - 1, 0]
+    ey = footprint[i, 1] - footprint[i - 1 if i > 0 else k - 1, 1]
+    return free[iy, ix] - 1.0 > math.sqrt(ex * ex + ey * ey) / res
 
 
 @njit(cache=True, inline="always")
