@@ -15,6 +15,7 @@ from wallfollow.agent.base import Learner
 from wallfollow.agent.policy import GreedyPolicy
 from wallfollow.config import ALGORITHMS, TRACE_KINDS, Config, StageConfig
 from wallfollow.config_io import apply_overrides, load_config
+from wallfollow.run import _kernels as run_kernels
 from wallfollow.run.evaluate import evaluate_many, evaluate_policy, evaluation_starts, greedy_rollouts
 from wallfollow.run.noise import NoiseAhead
 from wallfollow.run.replay import failure_starts
@@ -97,6 +98,22 @@ def test_episodes_begun_in_the_kernel_equal_the_stepwise_loop_alone_and_in_locks
         assert result.q.tobytes() == stepwise.q.tobytes()
         asked = train(cfg, stop=lambda: False)  # a stop to ask: every episode ends in Python
         assert asked.episodes == result.episodes and asked.q.tobytes() == result.q.tobytes()
+
+
+@pytest.mark.parametrize("k", [1, 2, 3, 7, 100, 12_345, 2**31 + 5, 2**32])
+def test_the_kernel_draws_a_start_index_as_numpy_integers_does(k: int) -> None:
+    """An episode begun in the kernel draws its start as ``StartSampler.sample`` does, with numpy's
+    ``Generator.integers(0, k)``: the same index and the same Generator state after it, also when the bit
+    generator holds half of a 64-bit draw from an earlier 32-bit one (odd seeds)."""
+    for seed in range(60):
+        ours, numpys = np.random.default_rng(seed), np.random.default_rng(seed)
+        for rng in (ours, numpys):
+            rng.random()
+            if seed % 2:
+                rng.integers(0, 5, size=1)  # leaves the upper half-word buffered
+        theirs = [int(numpys.integers(0, k, size=1)[0]) for _ in range(4)]
+        assert [int(run_kernels._start_index(ours, k)) for _ in range(4)] == theirs
+        assert ours.random() == numpys.random()  # the state moved on alike
 
 
 def test_episodes_end_in_python_where_a_snapshot_a_stage_or_failure_replay_needs_it() -> None:

@@ -26,6 +26,7 @@ from __future__ import annotations
 import ast
 import hashlib
 import math
+from collections.abc import Callable
 from functools import cache
 from pathlib import Path
 from typing import Any
@@ -34,12 +35,13 @@ import numpy as np
 from numba import njit
 from numba.core import caching
 from numba.core.dispatcher import Dispatcher
+from numba.np.random import generator_core
 
 from wallfollow.agent import _kernels as agent_kernels
 from wallfollow.sim import _kernels as sim_kernels
 from wallfollow.task import _kernels as task_kernels
 
-NEED_UNIFORMS, NEED_NOISE, NEED_TIE, NEED_START = -1, -2, -3, -4  # events; an ended episode: its end code
+NEED_UNIFORMS, NEED_NOISE, NEED_TIE = -1, -2, -3  # events; an ended episode: its end code
 STEP, UPDATE, FIRST, SENSE = 0, 1, 2, 3  # where a learner is in its loop (``learn``)
 
 # --- a numba cache keyed on this file and every package module it imports --------------------------------
@@ -212,6 +214,32 @@ def _fill_uniforms(rng: Any, block: np.ndarray) -> None:
             block[i, c] = rng.random()
 
 
+# numba's own binding of the bit generator's next_uint32 (what its Generator.integers draws from); tested
+# against numpy's Generator.integers in tests/test_episodes.py.
+_next_uint32: Callable[[Any], Any] = generator_core.next_uint32
+
+
+@njit(inline="always")
+def _start_index(rng: Any, k: int) -> np.int64:
+    """``int(rng.integers(0, k, size=1)[0])`` for 1 <= k <= 2**32, the same value and the same state after
+    (numpy's Lemire rejection on the bit generator's 32-bit draws, which use its buffered half-words):
+    the start sampler's draw (``StartSampler.sample``), here without compiling numba's general integers."""
+    top = np.uint32(k - 1)  # numpy's "rng": the largest offset
+    if top == 0:
+        return np.int64(0)  # numpy draws nothing for a range of one
+    if top == np.uint32(0xFFFFFFFF):
+        return np.int64(_next_uint32(rng.bit_generator))
+    span = np.uint64(top) + np.uint64(1)
+    m = np.uint64(_next_uint32(rng.bit_generator)) * span
+    leftover = m & np.uint64(0xFFFFFFFF)
+    if leftover < span:
+        threshold = (np.uint64(0xFFFFFFFF) - np.uint64(top)) % span
+        while leftover < threshold:
+            m = np.uint64(_next_uint32(rng.bit_generator)) * span
+            leftover = m & np.uint64(0xFFFFFFFF)
+    return np.int64(m >> np.uint64(32))  # one type on every path: numba unifies int64 and uint64 to float
+
+
 @_kernel
 def learn(
     task: tuple[Any, ...],
@@ -231,10 +259,10 @@ def learn(
     from it itself, the same values in the same order (it never returns ``NEED_UNIFORMS``). ``more`` =
     (epsilon of every episode of the curriculum (E,), episode index in it (L,), episodes the learner may
     still begin here (L,), start poses (L, 3), the log of the episodes ended here (L, B, 7): start x, y,
-    theta, steps, return, distance, end code; its rows used (L,)): while the learner's count is positive,
-    an ended episode is logged and the next one begun (``_next_episode``), and the kernel returns
-    ``NEED_START``: the caller draws the start pose into ``starts`` and calls again, and the episode goes
-    on from there (sensed, its first action), as ``train.py`` begins one.
+    theta, steps, return, distance, end code; its rows used (L,); the stage's start poses (K, 3)): while the
+    learner's count is positive, an ended episode is logged and the next one begun (``_next_episode``)
+    from a start pose drawn from ``rng`` as the start sampler draws it, and goes on from there (sensed,
+    its first action), as ``train.py`` begins one.
 
     ``task`` is ``WallFollowTasks.kernel_args()``; ``learner`` = (update code, ``Learner.tables``,
     (alpha, gamma, decay, keep)); ``behaviour`` = (uniforms (L, block, 2), pairs used (L,)); ``episode`` =
@@ -309,8 +337,10 @@ def learn(
                     status[j] = end
                     break
                 _next_episode(n, end, more, episode, learner[1], behaviour, tracks)
-                status[j] = NEED_START
-                break
+                starts, candidates = more[3], more[6]
+                pick = _start_index(rng, candidates.shape[0])
+                for c in range(3):
+                    starts[n, c] = candidates[pick, c]
 
 
 @_kernel
@@ -326,7 +356,7 @@ def _next_episode(
     """Learner n's episode that ended with ``end`` logged and its next one begun, as the caller's
     end_episodes and begin do (``learn``'s ``more``): it senses first (``SENSE``) where the caller puts it.
     A function of its own, called once an episode."""
-    epsilons, index, budget, starts, log, logged = more
+    epsilons, index, budget, starts, log, logged = more[:6]
     eps, ret, phase = episode[2], episode[3], episode[4]
     e, q_old, live, n_live = tables[1], tables[2], tables[4], tables[5]
     row = log[n, logged[n]]

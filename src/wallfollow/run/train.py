@@ -167,17 +167,16 @@ def train_many(
     rngs, noise = book.rngs, book.noise
     learner, draws = (agent.code, agent.tables, agent.params), (behaviour.uniforms, behaviour.used)
     compiled = [task.kernel_args() for task in tasks]
+    mores: dict[int, tuple[Any, ...] | None] = {}  # each stage's, made when it is first trained in
     book.begin(book.unfinished())
     while groups := book.groups():  # (stage, its learners); changes at episode ends
         for k, idx in groups:
             if book.more is not None:  # each learner alone, its draws made in the kernel from its Generator
+                if k not in mores:
+                    mores[k] = book.stage_more(cfg.stages[k].starts, tasks[k])
                 for i in idx.tolist():
-                    while True:  # an episode ended and the next begun in the kernel: its start pose here
-                        _kernels.learn(compiled[k], learner, draws, book.episode, None, book.one[i],
-                                       book.status, rngs[i], book.more)  # fmt: skip
-                        if book.status[0] != _kernels.NEED_START:
-                            break
-                        book.starts[i] = book.start_pose(i, k, tasks[k])
+                    _kernels.learn(compiled[k], learner, draws, book.episode, None, book.one[i], book.status,
+                                   rngs[i], mores[k])  # fmt: skip
                     book.absorb(i, tasks[k])  # the episodes that ended and began in the kernel
                     book.end_episodes(tasks[k], book.one[i], book.status)
                 continue
@@ -256,6 +255,19 @@ class _Learners:
                 self.replay[i] = (ck.replay_stage, ck.replay_starts)
             else:  # a run directory always has a checkpoint
                 self.savers[i].save(agent.q[i], agent.visits[i], self.rngs[i], [], 0)
+
+    def stage_more(self, starts: str, task: WallFollowTasks) -> tuple[Any, ...] | None:
+        """``more`` of the compiled loop in ``task``'s stage (its ``starts``): the learners' (``self.more``)
+        and the stage's start poses, which the kernel draws from as ``StartSampler.sample`` does (None: no
+        episode begins in the kernel). A failure-replay stage begins none there (``_in_kernel``)."""
+        if self.more is None:
+            return None
+        if starts == "failure_replay":
+            return (*self.more, np.zeros((0, 3)))
+        candidates = np.ascontiguousarray(task.starts.candidates, dtype=np.float64)
+        if candidates.shape[0] > 2**32:  # beyond the kernel's 32-bit draw: every episode begins here
+            raise WallfollowError(f"{candidates.shape[0]} start poses: more than the 2**32 a stage may have")
+        return (*self.more, candidates)
 
     def absorb(self, i: int, task: WallFollowTasks) -> None:
         """Log the episodes of learner i that ended in the kernel (the next one begun there each time)."""
