@@ -30,12 +30,12 @@ class _Recording:
 
 
 def animate_configs(
-    out: Path, sim_s: float = 60.0, world: str = "office", seed: int = 0, jobs: int = 1
+    out: Path, sim_s: float = 60.0, world: str = "office", seed: int = 0, jobs: int | None = 1
 ) -> dict[str, Animation]:
     """One GIF per config of the reproduce output ``out``: the final Q of the seed whose time in band in
     ``world`` is the median (the report's representative seed) for ``sim_s`` simulated seconds from a
     start drawn from ``seed``, episodes following one another; the configs recorded on ``jobs``
-    processes. ``{config: Animation}``, in the configs' order."""
+    processes (None: every core, as ``runner.run_all``). ``{config: Animation}``, in the configs' order."""
     results: list[dict[str, Any]] = json.loads((Path(out) / "results.json").read_text(encoding="utf-8"))
     recordings = []
     for name in dict.fromkeys(r["config"] for r in results):
@@ -52,9 +52,8 @@ def animate_configs(
 def record_config(rec: _Recording, report: Report | None = None) -> tuple[str, Animation]:
     """(config name, its animation), the GIF written: a piece of work for ``runner.run_all``."""
     cfg, q, q_path = load_policy(rec.out / rec.name / f"seed-{rec.seed}")
-    viewer = Viewer(
-        cfg, q, rec.world, rec.eval_seed, max_s=rec.sim_s + cfg.state_s
-    )  # the cap after the last frame
+    cap_s = rec.sim_s + cfg.state_s  # the cap after the last frame
+    viewer = Viewer(cfg, q, rec.world, rec.eval_seed, max_s=cap_s)
     gif = rec.out / "figures" / f"{rec.name}-{rec.world}.gif"
     record(viewer, gif, max(1, round(rec.sim_s / cfg.state_s)), every=SPEEDUP)
     return rec.name, Animation(

@@ -4,7 +4,6 @@ report as ``report.md`` and as one self-contained ``report.html`` with an animat
 from __future__ import annotations
 
 import argparse
-import os
 import time
 
 from wallfollow.app.animations import animate_configs
@@ -37,9 +36,8 @@ def run(args: argparse.Namespace) -> int:
         rule=args.rule,
     )
     animations = {}
-    if args.animation_s:
-        jobs = args.jobs if args.jobs is not None else (os.cpu_count() or 1)
-        animations = animate_configs(args.out, args.animation_s, seed=args.eval_seed, jobs=jobs)
+    if args.animation_s:  # on --jobs processes, every core by default, as the trials
+        animations = animate_configs(args.out, args.animation_s, seed=args.eval_seed, jobs=args.jobs)
     page = write_report_html(args.out, animations)
     print(f"wrote {report} and {page} in {time.perf_counter() - t0:.0f} s")
     return EXIT_OK
