@@ -18,18 +18,29 @@ from numba import njit
 _F = TypeVar("_F", bound=Callable[..., Any])
 
 
-def _no_runtime(fn: _F) -> _F:
-    """``njit(cache=True, boundscheck=True)`` without numba's runtime (option ``_nrt``): no reference counts
-    for the per-learner functions, which allocate nothing and run once or more per learning step."""
-    options: dict[str, Any] = {"cache": True, "boundscheck": True, "_nrt": False}
-    return cast(_F, njit(**options)(fn))
+# Compile-time options of every kernel here: numba's on-disk cache, bounds checks, and no C-callable
+# wrapper (nothing takes a kernel's address; numba builds one per compiled function unless told not to).
+_OPTIONS: dict[str, Any] = {"cache": True, "boundscheck": True, "no_cfunc_wrapper": True}
+
+
+def _compiled(fn: _F, **options: Any) -> _F:
+    """``njit`` with the options above and ``options``."""
+    chosen: dict[str, Any] = {**_OPTIONS, **options}
+    return cast(_F, njit(**chosen)(fn))
+
+
+def _inner(fn: _F) -> _F:
+    """``njit`` for the per-learner functions, which allocate nothing and only compiled code calls: without
+    numba's runtime (option ``_nrt``; no reference counts) and without the wrapper for calls from Python
+    (its unboxing of every argument costs compile time and nothing else)."""
+    return _compiled(fn, _nrt=False, no_cpython_wrapper=True)
 
 
 # The table update a learner runs, read by :func:`update_one`; each learner class names its own.
 SARSA_LAMBDA, TRUE_ONLINE_SARSA, Q_LEARNING, WATKINS_Q, EXPECTED_SARSA, COUNT_ONLY = range(6)
 
 
-@_no_runtime
+@_inner
 def act_one(q: np.ndarray, n: int, state: int, epsilon: float, u0: float, u1: float) -> int:
     """Learner n's action in ``state`` from two uniforms in [0, 1): a uniformly random action from u1
     when u0 < epsilon, else the greedy action, ties broken uniformly by u1."""
@@ -52,7 +63,7 @@ def act_one(q: np.ndarray, n: int, state: int, epsilon: float, u0: float, u1: fl
     return n_actions - 1  # not reached: some action equals the maximum
 
 
-@njit(cache=True, boundscheck=True)
+@_compiled
 def epsilon_greedy(
     q: np.ndarray,
     learners: np.ndarray,
@@ -151,7 +162,7 @@ def _expected(q: np.ndarray, n: int, s2: int, epsilon: float) -> float:
     return expected
 
 
-@_no_runtime
+@_inner
 def update_one(
     code: int,
     q: np.ndarray,
@@ -216,7 +227,7 @@ def update_one(
     return 0.0
 
 
-@njit(cache=True, boundscheck=True)
+@_compiled
 def update(
     code: int,
     tables: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray],

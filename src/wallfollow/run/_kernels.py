@@ -116,13 +116,21 @@ class _DependentCache(caching.FunctionCache):
     _impl_class = _Impl
 
 
-def _kernel(fn: Any) -> Any:
-    """``njit(boundscheck=True)`` with the dependency-keyed on-disk cache."""
-    dispatcher = njit(boundscheck=True)(fn)
+def _kernel(fn: Any, **options: Any) -> Any:
+    """``njit(boundscheck=True)`` with the dependency-keyed on-disk cache, and without the C-callable
+    wrapper numba builds for each function unless told not to (nothing here takes a kernel's address)."""
+    chosen: dict[str, Any] = {"boundscheck": True, "no_cfunc_wrapper": True, **options}
+    dispatcher = njit(**chosen)(fn)
     if isinstance(dispatcher, Dispatcher):  # not under NUMBA_DISABLE_JIT
         # What njit(cache=True) does, with the cache class swapped (numba has no public hook for it).
         dispatcher._cache = _DependentCache(dispatcher.py_func)  # type: ignore[attr-defined,no-untyped-call]
     return dispatcher
+
+
+def _inner(fn: Any) -> Any:
+    """:func:`_kernel` for a function that only compiled code calls: without the wrapper for calls from
+    Python, whose unboxing of every argument costs compile time and nothing else."""
+    return _kernel(fn, no_cpython_wrapper=True)
 
 
 # --- one robot's step by the task's rules ---------------------------------------------------------------
@@ -133,7 +141,7 @@ def _kernel(fn: Any) -> Any:
 # laser) is decided when numba compiles, so the noisy branch is not even compiled for the fast path.
 
 
-@_kernel
+@_inner
 def _noisy_classes(
     ranges: np.ndarray, noise: np.ndarray, sensing: tuple[Any, ...], out_row: np.ndarray, mins: np.ndarray
 ) -> None:
@@ -343,7 +351,7 @@ def learn(
                     starts[n, c] = candidates[pick, c]
 
 
-@_kernel
+@_inner
 def _next_episode(
     n: int,
     end: int,
@@ -378,7 +386,7 @@ def _next_episode(
 # --- greedy rollouts of many robots, each on its own Q table ---------------------------------------------
 
 
-@_kernel
+@_inner
 def _greedy_action(row: np.ndarray, pick: int) -> tuple[int, int]:
     """(how many actions tie for the maximum of ``row``, the ``pick``-th of them (the first for 0))."""
     best, ties = row[0], 1

@@ -33,10 +33,26 @@ _TWO_PI = 2.0 * math.pi
 _F = TypeVar("_F", bound=Callable[..., Any])
 
 
+# Compile-time options of every kernel here: numba's on-disk cache, and no C-callable wrapper (nothing
+# takes a kernel's address; numba builds one per compiled function unless told not to).
+_OPTIONS: dict[str, Any] = {"cache": True, "no_cfunc_wrapper": True}
+
+
+def _compiled(fn: _F, **options: Any) -> _F:
+    """``njit`` with the options above and ``options``."""
+    chosen: dict[str, Any] = {**_OPTIONS, **options}
+    return cast(_F, njit(**chosen)(fn))
+
+
 def _no_runtime(fn: _F) -> _F:
     """``njit(cache=True)`` without numba's runtime (option ``_nrt``), for kernels that allocate nothing."""
-    options: dict[str, Any] = {"cache": True, "_nrt": False}
-    return cast(_F, njit(**options)(fn))
+    return _compiled(fn, _nrt=False)
+
+
+def _inner(fn: _F) -> _F:
+    """:func:`_no_runtime` for a function that only compiled code calls: without the wrapper numba builds
+    for calls from Python, whose unboxing of every argument costs compile time and nothing else."""
+    return _compiled(fn, _nrt=False, no_cpython_wrapper=True)
 
 
 _SPHERE_MIN_CELLS = 1.0  # sphere-trace only where the free radius exceeds this many cells
@@ -202,7 +218,7 @@ def scan(
             out[n, b] = min(t * res, max_range_m)
 
 
-@_no_runtime  # not inlined: laser and sonar (_sonar_class) share one copy
+@_inner  # not inlined: laser and sonar (_sonar_class) share one copy
 def _classify_one(
     free: np.ndarray, res: float, origin_x: float, origin_y: float,
     x: float, y: float, theta: float,
@@ -421,7 +437,7 @@ def _interior_hits(free: np.ndarray, poly: np.ndarray) -> bool:
     return False
 
 
-@njit(cache=True)
+@_compiled
 def collides(
     free: np.ndarray, res: float, origin_x: float, origin_y: float,
     poses: np.ndarray, footprint: np.ndarray, radius_m: float, out: np.ndarray,

@@ -24,17 +24,28 @@ from numba import njit
 _F = TypeVar("_F", bound=Callable[..., Any])
 
 
-def _no_runtime(fn: _F) -> _F:
-    """``njit(cache=True, boundscheck=True)`` without numba's runtime (option ``_nrt``): no reference counts
-    for the per-robot rules, which allocate nothing and run once per robot and step."""
-    options: dict[str, Any] = {"cache": True, "boundscheck": True, "_nrt": False}
-    return cast(_F, njit(**options)(fn))
+# Compile-time options of every kernel here: numba's on-disk cache, bounds checks, and no C-callable
+# wrapper (nothing takes a kernel's address; numba builds one per compiled function unless told not to).
+_OPTIONS: dict[str, Any] = {"cache": True, "boundscheck": True, "no_cfunc_wrapper": True}
+
+
+def _compiled(fn: _F, **options: Any) -> _F:
+    """``njit`` with the options above and ``options``."""
+    chosen: dict[str, Any] = {**_OPTIONS, **options}
+    return cast(_F, njit(**chosen)(fn))
+
+
+def _inner(fn: _F) -> _F:
+    """``njit`` for the per-robot rules, which allocate nothing and only compiled code calls: without
+    numba's runtime (option ``_nrt``; no reference counts) and without the wrapper for calls from Python
+    (its unboxing of every argument costs compile time and nothing else)."""
+    return _compiled(fn, _nrt=False, no_cpython_wrapper=True)
 
 
 RUNNING, STALL, LOST_WALL, TIME = 0, 1, 2, 3  # end codes; stall and lost wall terminate, time truncates
 
 
-@_no_runtime
+@_inner
 def rule_one(
     n: int,
     a: int,
@@ -71,7 +82,7 @@ def rule_one(
     return s2, reward, end
 
 
-@njit(cache=True, boundscheck=True)
+@_compiled
 def task_rules(
     robots: np.ndarray,
     actions: np.ndarray,
@@ -94,7 +105,7 @@ def task_rules(
     return ended
 
 
-@_no_runtime
+@_inner
 def begin_one(
     n: int, classes: np.ndarray, poses: np.ndarray, rules: tuple[Any, ...], tracks: tuple[Any, ...]
 ) -> int:
@@ -114,7 +125,7 @@ def begin_one(
     return s
 
 
-@njit(cache=True, boundscheck=True)
+@_compiled
 def begin_tracks(
     robots: np.ndarray,
     classes: np.ndarray,
