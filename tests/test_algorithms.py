@@ -10,6 +10,7 @@ import pytest
 from numpy.typing import NDArray
 
 from tests import naive_learners
+from wallfollow.agent import _kernels as agent_kernels
 from wallfollow.agent.algorithms import make_learner
 from wallfollow.agent.base import Learner
 from wallfollow.agent.behaviour import EpsilonGreedyBehaviour
@@ -345,6 +346,24 @@ def test_compiled_updates_equal_the_numpy_oracle_to_the_byte(algorithm: str, tra
     assert fast.q.tobytes() == slow.q.tobytes() and fast.visits.tobytes() == slow.visits.tobytes()
     if hasattr(fast, "traces"):
         assert getattr(fast, "traces").tobytes() == getattr(slow, "traces").tobytes()  # noqa: B009
+
+
+@pytest.mark.parametrize("algorithm", ALGORITHMS)
+def test_a_learner_hands_the_compiled_update_its_own_rule_alone(algorithm: str) -> None:
+    """The rule reaches the kernels as one filled slot per rule (numba compiles only the filled one): the
+    learner's parameters in its own rule's slot, None in the others, and none filled for a fixed rule."""
+    learner = make_learner(
+        AgentConfig(algorithm=algorithm, alpha=0.3, gamma=0.9, lam=0.8), 2, StateEncoder(EncoderConfig())
+    )
+    slots = learner.rule
+    assert len(slots) == agent_kernels.COUNT_ONLY
+    filled = [i for i, slot in enumerate(slots) if slot is not None]
+    if learner.code == agent_kernels.COUNT_ONLY:
+        assert filled == []
+    else:
+        assert filled == [learner.code]
+        assert slots[learner.code] == learner.params
+        assert learner.params[:2] == (0.3, 0.9)
 
 
 def test_updates_refuse_arrays_of_the_wrong_kind() -> None:

@@ -36,8 +36,17 @@ def _inner(fn: _F) -> _F:
     return _compiled(fn, _nrt=False, no_cpython_wrapper=True)
 
 
-# The table update a learner runs, read by :func:`update_one`; each learner class names its own.
+# The table update a learner runs; each learner class names its own.
 SARSA_LAMBDA, TRUE_ONLINE_SARSA, Q_LEARNING, WATKINS_Q, EXPECTED_SARSA, COUNT_ONLY = range(6)
+Params = tuple[float, float, float, float]  # (alpha, gamma, decay = gamma * lambda, keep)
+
+
+def rule_slots(code: int, params: Params) -> tuple[Params | None, ...]:
+    """The rule ``code`` as :func:`update_one` reads it: one slot per rule, in the order of the codes, its
+    ``params`` in the slot of ``code`` and None in the others (all None for COUNT_ONLY). numba decides
+    ``slot is None`` when it compiles, so a kernel compiles the one rule it runs, not all five: a learner's
+    first compile costs about a second less."""
+    return tuple(params if code == rule else None for rule in range(COUNT_ONLY))
 
 
 @_inner
@@ -164,7 +173,11 @@ def _expected(q: np.ndarray, n: int, s2: int, epsilon: float) -> float:
 
 @_inner
 def update_one(
-    code: int,
+    sarsa: Params | None,
+    true_online: Params | None,
+    q_learning: Params | None,
+    watkins: Params | None,
+    expected: Params | None,
     q: np.ndarray,
     e: np.ndarray,
     q_old: np.ndarray,
@@ -179,23 +192,24 @@ def update_one(
     a2: int,
     terminal: bool,
     epsilon: float,
-    params: tuple[float, float, float, float],
 ) -> float:
-    """One step of learner n's rule ``code`` on (s, a, r, s2, a2); returns the TD error. ``params`` =
-    (alpha, gamma, decay = gamma * lambda, keep). The rules are written out in the learners' docstrings
-    (``agent/sarsa.py``, ``true_online.py``, ``q_learning.py``, ``expected_sarsa.py``); COUNT_ONLY, a fixed
-    rule, changes nothing and returns 0. Every rule counts the visit of (s, a).
+    """One step of learner n's rule on (s, a, r, s2, a2); returns the TD error. The first five arguments
+    are :func:`rule_slots`: the rule that runs is the one whose (alpha, gamma, decay = gamma * lambda,
+    keep) is not None. The rules are written out in the learners' docstrings (``agent/sarsa.py``,
+    ``true_online.py``, ``q_learning.py``, ``expected_sarsa.py``); with every slot None (COUNT_ONLY, a
+    fixed rule) nothing changes and the error is 0. Every rule counts the visit of (s, a).
     """
-    alpha, gamma, decay, keep = params
     visits[n, s, a] += 1
-    if code == SARSA_LAMBDA:
+    if sarsa is not None:
+        alpha, gamma, decay, keep = sarsa
         q_next = 0.0 if terminal else q[n, s2, a2]
         delta = r + gamma * q_next - q[n, s, a]
         _scale(e, live, n_live, n, decay)
         _mark(e, live, n_live, n, s, a, keep)
         _add_scaled(q, e, live, n_live, n, alpha * delta)
         return delta
-    if code == TRUE_ONLINE_SARSA:
+    if true_online is not None:
+        alpha, gamma, decay, keep = true_online
         q_sa = q[n, s, a]
         q_next = 0.0 if terminal else q[n, s2, a2]
         delta = r + gamma * q_next - q_sa
@@ -206,12 +220,14 @@ def update_one(
         q[n, s, a] -= alpha * correction
         q_old[n] = q_next
         return delta
-    if code == Q_LEARNING:
+    if q_learning is not None:
+        alpha, gamma = q_learning[0], q_learning[1]
         best = 0.0 if terminal else _max(q, n, s2)
         delta = r + gamma * best - q[n, s, a]
         q[n, s, a] += alpha * delta
         return delta
-    if code == WATKINS_Q:
+    if watkins is not None:
+        alpha, gamma, decay, keep = watkins
         best = _max(q, n, s2)
         greedy = q[n, s2, a2] == best
         delta = r + gamma * (0.0 if terminal else best) - q[n, s, a]
@@ -219,9 +235,10 @@ def update_one(
         _add_scaled(q, e, live, n_live, n, alpha * delta)
         _scale(e, live, n_live, n, decay if greedy else 0.0)
         return delta
-    if code == EXPECTED_SARSA:
-        expected = 0.0 if terminal else _expected(q, n, s2, epsilon)
-        delta = r + gamma * expected - q[n, s, a]
+    if expected is not None:
+        alpha, gamma = expected[0], expected[1]
+        value = 0.0 if terminal else _expected(q, n, s2, epsilon)
+        delta = r + gamma * value - q[n, s, a]
         q[n, s, a] += alpha * delta
         return delta
     return 0.0
@@ -229,9 +246,8 @@ def update_one(
 
 @_compiled
 def update(
-    code: int,
+    rule: tuple[Params | None, ...],
     tables: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray],
-    params: tuple[float, float, float, float],
     learners: np.ndarray,
     s: np.ndarray,
     a: np.ndarray,
@@ -242,11 +258,11 @@ def update(
     epsilon: np.ndarray,
     delta_out: np.ndarray,
 ) -> None:
-    """:func:`update_one` for learner ``learners[j]`` on row j of the transition arrays; ``tables`` =
-    (Q, traces, Q_old, visits, live traces, their count)."""
+    """:func:`update_one` by ``rule`` (:func:`rule_slots`) for learner ``learners[j]`` on row j of the
+    transition arrays; ``tables`` = (Q, traces, Q_old, visits, live traces, their count)."""
     q, e, q_old, visits, live, n_live = tables
     for j in range(learners.shape[0]):
         delta_out[j] = update_one(
-            code, q, e, q_old, visits, live, n_live, learners[j], s[j], a[j], r[j], s2[j], a2[j], terminal[j],
-            epsilon[j], params,
+            rule[0], rule[1], rule[2], rule[3], rule[4], q, e, q_old, visits, live, n_live, learners[j], s[j],
+            a[j], r[j], s2[j], a2[j], terminal[j], epsilon[j],
         )  # fmt: skip

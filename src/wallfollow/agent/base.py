@@ -18,7 +18,7 @@ from wallfollow.agent.traces import trace_keep
 IndexArray = NDArray[np.int64]
 FloatArray = NDArray[np.float64]
 Tables = tuple[FloatArray, FloatArray, FloatArray, NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]
-Params = tuple[float, float, float, float]
+Params = _kernels.Params  # (alpha, gamma, decay = gamma * lambda, keep)
 
 _STEP_NAMES = ("s", "a", "r", "s2", "a2", "terminal", "epsilon")
 
@@ -73,6 +73,12 @@ class Learner:
         self.params: Params = (alpha, gamma, gamma * lam, trace_keep(trace, alpha))
 
     @property
+    def rule(self) -> tuple[Params | None, ...]:
+        """This learner's rule and its parameters as the compiled update reads them
+        (``_kernels.rule_slots``)."""
+        return _kernels.rule_slots(self.code, self.params)
+
+    @property
     def tables(self) -> Tables:
         """(Q, traces, Q_old, visits, live traces, their count): the arrays the compiled update changes in
         place."""
@@ -100,7 +106,5 @@ class Learner:
         that policy's epsilon (for expected updates). Returns the TD errors."""
         check_step(learners, s, a, r, s2, a2, terminal, epsilon)
         delta = np.empty(learners.size)
-        _kernels.update(
-            self.code, self.tables, self.params, learners, s, a, r, s2, a2, terminal, epsilon, delta
-        )
+        _kernels.update(self.rule, self.tables, learners, s, a, r, s2, a2, terminal, epsilon, delta)
         return delta

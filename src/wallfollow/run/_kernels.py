@@ -272,14 +272,14 @@ def learn(
     from a start pose drawn from ``rng`` as the start sampler draws it, and goes on from there (sensed,
     its first action), as ``train.py`` begins one.
 
-    ``task`` is ``WallFollowTasks.kernel_args()``; ``learner`` = (update code, ``Learner.tables``,
-    (alpha, gamma, decay, keep)); ``behaviour`` = (uniforms (L, block, 2), pairs used (L,)); ``episode`` =
-    (state, action, epsilon, return, phase, and the last step's next state, reward and end code), per
+    ``task`` is ``WallFollowTasks.kernel_args()``; ``learner`` = (``Learner.rule``, ``Learner.tables``);
+    ``behaviour`` = (uniforms (L, block, 2), pairs used (L,)); ``episode`` = (state, action, epsilon,
+    return, phase, and the last step's next state, reward and end code), per
     learner, the phase ``FIRST`` at an episode's start (its first action is due), then ``STEP`` and ``UPDATE``
     (the step is done; its next action and the update are due) in turn;
     ``noise`` = (rows drawn, rows read, noise (L, rows, beams)), None for a noise-free laser.
     """
-    code, (q, e, q_old, visits, live, n_live), params = learner
+    rule, (q, e, q_old, visits, live, n_live) = learner
     uniforms, used = behaviour
     s, a, eps, ret, phase, p_state, p_reward, p_end = episode
     (free, free_body, res, ox, oy, footprint, radius_m, substep_m, collide, mount, beam_cos, beam_sin,
@@ -336,8 +336,9 @@ def learn(
                 continue
             terminal = end == task_kernels.STALL or end == task_kernels.LOST_WALL
             agent_kernels.update_one(
-                code, q, e, q_old, visits, live, n_live, n, s[n], a[n], r, s2, a2, terminal, eps[n], params
-            )
+                rule[0], rule[1], rule[2], rule[3], rule[4], q, e, q_old, visits, live, n_live, n, s[n], a[n],
+                r, s2, a2, terminal, eps[n],
+            )  # fmt: skip
             ret[n] += r
             s[n], a[n] = s2, a2  # easy to overlook
             if end != task_kernels.RUNNING:

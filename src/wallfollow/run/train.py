@@ -165,7 +165,7 @@ def train_many(
     behaviour = EpsilonGreedyBehaviour(n)
     book = _Learners(cfgs, runs, resumes, tasks, agent, behaviour, progress, stop, interim_checkpoints)
     rngs, noise = book.rngs, book.noise
-    learner, draws = (agent.code, agent.tables, agent.params), (behaviour.uniforms, behaviour.used)
+    learner, draws = (agent.rule, agent.tables), (behaviour.uniforms, behaviour.used)
     compiled = [task.kernel_args() for task in tasks]
     mores: dict[int, tuple[Any, ...] | None] = {}  # each stage's, made when it is first trained in
     book.begin(book.unfinished())
