@@ -117,9 +117,10 @@ class _DependentCache(caching.FunctionCache):
 
 
 def _kernel(fn: Any, **options: Any) -> Any:
-    """``njit(boundscheck=True)`` with the dependency-keyed on-disk cache, and without the C-callable
-    wrapper numba builds for each function unless told not to (nothing here takes a kernel's address)."""
-    chosen: dict[str, Any] = {"boundscheck": True, "no_cfunc_wrapper": True, **options}
+    """``njit(boundscheck=True)`` with the dependency-keyed on-disk cache, without numba's runtime (the
+    kernels here allocate nothing, their scratch is the task's: no reference counts) and without the
+    C-callable wrapper numba builds for each function unless told not to (nothing takes its address)."""
+    chosen: dict[str, Any] = {"boundscheck": True, "_nrt": False, "no_cfunc_wrapper": True, **options}
     dispatcher = njit(**chosen)(fn)
     if isinstance(dispatcher, Dispatcher):  # not under NUMBA_DISABLE_JIT
         # What njit(cache=True) does, with the cache class swapped (numba has no public hook for it).
@@ -160,14 +161,13 @@ def _noisy_classes(
 
 
 @njit(inline="always")
-def _unpack(task: tuple[Any, ...], one: np.ndarray) -> tuple[Any, ...]:
-    """The arrays and numbers of ``task`` (``WallFollowTasks.kernel_args()``) and the index buffer ``one``
-    as one flat tuple, unpacked once per kernel call, outside the per-state loop. Why the loops then write
-    the fast step out rather than call a function: numba counts a reference for every array read out of a
-    tuple and for every array argument of an inlined function, two atomic updates per array and state,
-    which cost about a tenth of a training step."""
+def _unpack(task: tuple[Any, ...]) -> tuple[Any, ...]:
+    """The arrays and numbers of ``task`` (``WallFollowTasks.kernel_args()``), with the index buffer
+    ``one`` of its scratch, as one flat tuple, unpacked once per kernel call, outside the per-state loop;
+    the loops write the fast step out on these rather than call :func:`_noisy_step`'s like per state."""
     free_map, body, beams, sensing, poses, stalled, classes, cycle_s, commands, table, cycles = task[:11]
     rules, tracks, sonar = task[11], task[12], task[13]  # sonar: None without a sonar region
+    one = task[14][0]
     free, free_body, res, ox, oy = free_map  # the laser's layer and the body's, on one frame
     footprint, radius_m, substep_m, collide = body
     mount, beam_cos, beam_sin = beams
@@ -206,9 +206,8 @@ def _noisy_step(
 
 @njit(inline="always")
 def _scratch(task: tuple[Any, ...]) -> tuple[np.ndarray, np.ndarray]:
-    """Scratch arrays of :func:`_noisy_step`: one full scan, the regions' minima."""
-    beams, classes = task[2], task[6]
-    return np.empty((1, beams[1].shape[0])), np.empty(classes.shape[1])
+    """Scratch arrays of :func:`_noisy_step`: one full scan, the regions' minima (the task's own)."""
+    return task[14][1], task[14][2]
 
 
 # --- training: epsilon-greedy episodes of L learners -----------------------------------------------------
@@ -284,7 +283,7 @@ def learn(
     s, a, eps, ret, phase, p_state, p_reward, p_end = episode
     (free, free_body, res, ox, oy, footprint, radius_m, substep_m, collide, mount, beam_cos, beam_sin,
      region_of_beam, max_range_m, low_m, high_m, poses, stalled, classes, cycle_s, commands, table, cycles,
-     rules, tracks, sonar, one) = _unpack(task, np.empty(1, np.int64))  # fmt: skip
+     rules, tracks, sonar, one) = _unpack(task)  # fmt: skip
     scratch = _scratch(task)
     region_min = scratch[1]
     for j in range(learners.shape[0]):
@@ -425,7 +424,7 @@ def roll_out(
     poses_rec, states_rec, actions_rec, rewards_rec = record
     (free, free_body, res, ox, oy, footprint, radius_m, substep_m, collide, mount, beam_cos, beam_sin,
      region_of_beam, max_range_m, low_m, high_m, poses, stalled, classes, cycle_s, commands, table, cycles,
-     rules, tracks, sonar, one) = _unpack(task, np.empty(1, np.int64))  # fmt: skip
+     rules, tracks, sonar, one) = _unpack(task)  # fmt: skip
     scratch = _scratch(task)
     region_min = scratch[1]
     steps, states = tracks[2], tracks[3]

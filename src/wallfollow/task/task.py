@@ -203,11 +203,14 @@ class WallFollowTasks:
     def kernel_args(self) -> tuple[Any, ...]:
         """Everything a compiled episode loop (``run/_kernels``) needs to step these robots by the task's
         rules: the world's kernel groups (``World.kernel_args``), then the commands buffer, the action table
-        (actions, 2), control cycles per state, the rules, the tracks and the sonar group (None: no
-        sonar). The arrays are the task's and the world's own, changed in place."""
+        (actions, 2), control cycles per state, the rules, the tracks, the sonar group (None: no sonar)
+        and scratch (an index buffer (1,), one full scan (1, beams), the regions' minima), so that the
+        loop allocates nothing. The arrays are the task's and the world's own, changed in place."""
         world = self.world.kernel_args(self.regions)
         sonar = self.world.sonar_args
-        return (*world, self.commands, self._table, self.cycles, self._rules, self._tracks, sonar)
+        beams, regions = self.world.laser.beams, self.world.n_classes(self.regions)
+        scratch = (np.empty(1, np.int64), np.empty((1, beams)), np.empty(regions))
+        return (*world, self.commands, self._table, self.cycles, self._rules, self._tracks, sonar, scratch)
 
     def _sense(self, robots: IndexArray, rngs: Sequence[np.random.Generator]) -> NDArray[np.int8]:
         """Region classes of ``robots`` where they stand, in their rows of an (N, regions) array."""
