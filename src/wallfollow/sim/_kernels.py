@@ -355,10 +355,11 @@ def _segment_hits(free: np.ndarray, ax: float, ay: float, bx: float, by: float) 
 @njit(cache=True, inline="always")
 def _collides(
     free: np.ndarray, res: float, origin_x: float, origin_y: float,
-    x: float, y: float, theta: float,
+    x: float, y: float, ct: float, st: float,
     footprint: np.ndarray, radius_m: float,
 ) -> bool:  # fmt: skip
-    """True if the footprint's boundary at pose (x, y, theta) touches an obstacle cell, or its origin does.
+    """True if the footprint's boundary at pose (x, y, theta) touches an obstacle cell, or its origin does;
+    ``ct``, ``st`` = cos(theta), sin(theta), which the caller has.
 
     Obstacle cells wholly inside the footprint are not looked for: a robot that starts clear and moves no
     footprint point more than half a cell per sub-step cannot get one inside without crossing the
@@ -375,8 +376,6 @@ def _collides(
             return True
         if (free[iy, ix] - 1.0) * res > radius_m:
             return False
-    ct = math.cos(theta)
-    st = math.sin(theta)
     k = footprint.shape[0]
     px = gx + (footprint[k - 1, 0] * ct - footprint[k - 1, 1] * st) / res
     py = gy + (footprint[k - 1, 0] * st + footprint[k - 1, 1] * ct) / res
@@ -446,9 +445,9 @@ def collides(
     poly = np.empty_like(footprint)
     for n in range(poses.shape[0]):
         x, y, th = poses[n, 0], poses[n, 1], poses[n, 2]
-        hit = _collides(free, res, origin_x, origin_y, x, y, th, footprint, radius_m)
+        ct, st = math.cos(th), math.sin(th)
+        hit = _collides(free, res, origin_x, origin_y, x, y, ct, st, footprint, radius_m)
         if not hit and _near_obstacle(free, res, origin_x, origin_y, x, y, radius_m):
-            ct, st = math.cos(th), math.sin(th)
             for i in range(footprint.shape[0]):
                 poly[i, 0] = (x + footprint[i, 0] * ct - footprint[i, 1] * st - origin_x) / res
                 poly[i, 1] = (y + footprint[i, 0] * st + footprint[i, 1] * ct - origin_y) / res
@@ -499,16 +498,18 @@ def _move_one(
         nx_ = x
         ny_ = y
         nth = th
+        c, s = math.cos(nth), math.sin(nth)  # of nth, carried from sub-step to sub-step
         for _ in range(n_sub):
             if abs(w_radps) > 1e-12:
                 th2 = nth + w_radps * h
-                nx_ += v_mps / w_radps * (math.sin(th2) - math.sin(nth))
-                ny_ -= v_mps / w_radps * (math.cos(th2) - math.cos(nth))
-                nth = th2
+                c2, s2 = math.cos(th2), math.sin(th2)
+                nx_ += v_mps / w_radps * (s2 - s)
+                ny_ -= v_mps / w_radps * (c2 - c)
+                nth, c, s = th2, c2, s2
             else:
-                nx_ += v_mps * h * math.cos(nth)
-                ny_ += v_mps * h * math.sin(nth)
-            if collide and _collides(free, res, origin_x, origin_y, nx_, ny_, nth, footprint, radius_m):
+                nx_ += v_mps * h * c
+                ny_ += v_mps * h * s
+            if collide and _collides(free, res, origin_x, origin_y, nx_, ny_, c, s, footprint, radius_m):
                 pose[0], pose[1], pose[2] = x, y, th
                 return True
         x = nx_
