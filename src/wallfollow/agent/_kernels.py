@@ -244,6 +244,32 @@ def update_one(
     return 0.0
 
 
+@njit(cache=True, inline="always")
+def update_by_rule(
+    rule: tuple[Params | None, ...],
+    q: np.ndarray,
+    e: np.ndarray,
+    q_old: np.ndarray,
+    visits: np.ndarray,
+    live: np.ndarray,
+    n_live: np.ndarray,
+    n: int,
+    s: int,
+    a: int,
+    r: float,
+    s2: int,
+    a2: int,
+    terminal: bool,
+    epsilon: float,
+) -> float:
+    """:func:`update_one` with the learner's ``rule`` (:func:`rule_slots`) spread into its five slots, so
+    that callers need not know them."""
+    return update_one(
+        rule[0], rule[1], rule[2], rule[3], rule[4], q, e, q_old, visits, live, n_live, n, s, a, r, s2, a2,
+        terminal, epsilon,
+    )  # fmt: skip
+
+
 @_compiled
 def update(
     rule: tuple[Params | None, ...],
@@ -262,7 +288,7 @@ def update(
     transition arrays; ``tables`` = (Q, traces, Q_old, visits, live traces, their count)."""
     q, e, q_old, visits, live, n_live = tables
     for j in range(learners.shape[0]):
-        delta_out[j] = update_one(
-            rule[0], rule[1], rule[2], rule[3], rule[4], q, e, q_old, visits, live, n_live, learners[j], s[j],
-            a[j], r[j], s2[j], a2[j], terminal[j], epsilon[j],
+        delta_out[j] = update_by_rule(
+            rule, q, e, q_old, visits, live, n_live, learners[j], s[j], a[j], r[j], s2[j], a2[j], terminal[j],
+            epsilon[j],
         )  # fmt: skip

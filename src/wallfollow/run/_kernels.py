@@ -163,8 +163,8 @@ def _noisy_classes(
 @njit(inline="always")
 def _unpack(task: tuple[Any, ...]) -> tuple[Any, ...]:
     """The arrays and numbers of ``task`` (``WallFollowTasks.kernel_args()``), with the index buffer
-    ``one`` of its scratch, as one flat tuple, unpacked once per kernel call, outside the per-state loop;
-    the loops write the fast step out on these rather than call :func:`_noisy_step`'s like per state."""
+    ``one`` of its scratch, as one flat tuple, unpacked once per kernel call, outside the per-state loop:
+    the loops write the fast step out on these values instead of reading ``task`` again at every state."""
     free_map, body, beams, sensing, poses, stalled, classes, cycle_s, commands, table, cycles = task[:11]
     rules, tracks, sonar = task[11], task[12], task[13]  # sonar: None without a sonar region
     one = task[14][0]
@@ -334,10 +334,9 @@ def learn(
                 a[n] = a2
                 continue
             terminal = end == task_kernels.STALL or end == task_kernels.LOST_WALL
-            agent_kernels.update_one(
-                rule[0], rule[1], rule[2], rule[3], rule[4], q, e, q_old, visits, live, n_live, n, s[n], a[n],
-                r, s2, a2, terminal, eps[n],
-            )  # fmt: skip
+            agent_kernels.update_by_rule(
+                rule, q, e, q_old, visits, live, n_live, n, s[n], a[n], r, s2, a2, terminal, eps[n]
+            )
             ret[n] += r
             s[n], a[n] = s2, a2  # easy to overlook
             if end != task_kernels.RUNNING:
