@@ -362,7 +362,8 @@ class _Learners:
         r.stopped = asked and episode < len(self.plan)
         self.stopping = self.stopping or r.stopped
         last = episode == len(self.plan)
-        if r.stopped or last or (self.interim and (snapshot or self.savers[i].due())):
+        due = r.stopped or last or (self.interim and (snapshot or self.savers[i].due()))
+        if due and self.runs[i] is not None:  # without a run directory there is nothing to write
             rows = [e.row() for e in r.episodes]
             self.savers[i].save(
                 self.agent.q[i], self.agent.visits[i], self.rngs[i], rows, r.states, self.replay[i]
