@@ -118,6 +118,29 @@ def test_protocol_bench_times_each_config_and_the_evaluation() -> None:
     assert all(math.isfinite(v) and v > 0 for v in out.values())
 
 
+def test_protocol_bench_pairs_each_training_round_with_the_reference_after_it() -> None:
+    """The ratio is of figures taken together: the reference is measured once after every training round,
+    and with a steady reference the median of the rounds' ratios is the median rate over it."""
+    from wallfollow.app.bench_learning import run_protocol_bench
+
+    short = ["stages.0.episodes=2", "stages.1.episodes=0"]
+    cfgs = [apply_overrides(load_config("paper"), short)]
+    calls: list[str] = []
+
+    def reference() -> float:
+        calls.append("ref")
+        return 1000.0
+
+    out = run_protocol_bench(rounds=3, configs=cfgs, progress=calls.append, reference=reference)
+    # each reference right after its round's training, before that round is reported
+    assert [c for c in calls if c == "ref" or "round" in c][:6] == [
+        "ref", "protocol paper, round 1/3", "ref", "protocol paper, round 2/3", "ref",
+        "protocol paper, round 3/3",
+    ]  # fmt: skip
+    assert calls.count("ref") == 3
+    assert out["train_paper_vs_reference"] == pytest.approx(out["train_paper_states_per_s"] / 1000.0)
+
+
 def test_cold_compile_is_a_cold_run_less_a_warm_one() -> None:
     """The measurement itself, on a script that compiles nothing but reports its cache directory's use."""
     from wallfollow.app.bench_learning import jit_compile_cold_s

@@ -4,9 +4,12 @@ throughput, as one JSON-ready dict (``wallfollow bench``).
 Every simulator figure is a rate (work units per second of wall-clock time on one core), the median over
 ``rounds`` rounds; each round times repeated calls for about ``duration_s``. Rounds interleave the
 measurements so that a slow moment of the machine does not hit one figure only. The learning figures
-(``bench_learning.py``) follow in the same process, so that their ratio to the simulator's
-(``train_*_vs_fast_near_wall``: one learner's states per second over the office's
-``fast_states_near_wall_per_s``) compares numbers taken on the same machine at the same time.
+(``bench_learning.py``) follow in the same process. Their ratio to the simulator's
+(``train_*_vs_fast_near_wall``: one learner's states per second over the office's fast states near a wall)
+pairs the two within each round: every training round is followed at once by a measurement of the
+office's near-wall rate, and the figure is the median of the rounds' ratios, so that it compares numbers
+taken on the same machine at the same time (a slow spell of these machines can last seconds and slow one
+side of a ratio of two medians taken a minute apart by a third).
 """
 
 from __future__ import annotations
@@ -244,11 +247,14 @@ def run_bench(
         name: {key: statistics.median(vals) for key, vals in per.items()} for name, per in samples.items()
     }
     if learning:
-        result.update(run_protocol_bench(rounds, progress=report))
-        near_wall = result.get("office", {}).get("fast_states_near_wall_per_s")
-        for name in PROTOCOLS:
-            if near_wall:
-                result[f"train_{name}_vs_fast_near_wall"] = result[f"train_{name}_states_per_s"] / near_wall
+        office = next((b for b in benches if b.name == "office"), None)
+        reference = None if office is None else (lambda: _rate(office.fast_states_near_wall, duration_s))
+        learned = run_protocol_bench(rounds, progress=report, reference=reference)
+        for name in PROTOCOLS:  # each round's training over the office's near-wall rate just after it
+            paired = learned.pop(f"train_{name}_vs_reference", None)
+            if paired is not None:
+                learned[f"train_{name}_vs_fast_near_wall"] = paired
+        result.update(learned)
         result["jit_compile_cold_s"] = jit_compile_cold_s()
         report("cold compile")
     result["meta"] = {

@@ -92,11 +92,19 @@ def protocol_steps(rounds: int, configs: int = len(PROTOCOLS)) -> int:
 
 
 def run_protocol_bench(
-    rounds: int = 3, configs: Sequence[Config] | None = None, progress: Progress | None = None
+    rounds: int = 3,
+    configs: Sequence[Config] | None = None,
+    progress: Progress | None = None,
+    reference: Callable[[], float] | None = None,
 ) -> dict[str, float]:
     """One learner through each protocol, then greedy evaluation of the last one's table: ``{"train_NAME_
     states_per_s", "train_NAME_s" for each config, "evaluate_states_per_s"}`` (medians of ``rounds``);
-    ``progress`` is told after each compile and round (``protocol_steps`` calls)."""
+    ``progress`` is told after each compile and round (``protocol_steps`` calls).
+
+    With ``reference`` (a rate [1/s] of the simulator, measured when called), each training round is
+    followed at once by a measurement of it, and ``"train_NAME_vs_reference"`` is the median of the
+    rounds' ratios: each round's training rate over the reference taken just after it, so that a slow
+    spell of the machine, which can last several seconds, slows both sides of a ratio and not one."""
     report = progress if progress is not None else (lambda _done: None)
     if rounds < 1:
         raise WallfollowError(f"rounds must be at least 1, got {rounds}")
@@ -106,15 +114,19 @@ def run_protocol_bench(
     for cfg in cfgs:
         q = train(cfg).q  # compile, or load the cache, before timing
         report(f"protocol {cfg.name}: compiled")
-        rates, walls = [], []
+        rates, walls, ratios = [], [], []
         for r in range(rounds):
             start = time.perf_counter()
             result = train(cfg)
             walls.append(time.perf_counter() - start)
             rates.append(result.states / walls[-1])
+            if reference is not None:
+                ratios.append(rates[-1] / reference())
             report(f"protocol {cfg.name}, round {r + 1}/{rounds}")
         out[f"train_{cfg.name}_states_per_s"] = statistics.median(rates)
         out[f"train_{cfg.name}_s"] = statistics.median(walls)
+        if ratios:
+            out[f"train_{cfg.name}_vs_reference"] = statistics.median(ratios)
     if q is not None:
         cfg = cfgs[-1]
         evaluate_many(cfg, [q], EVAL_WORLD, EVAL_STARTS, EVAL_CAP_S)
