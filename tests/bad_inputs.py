@@ -338,6 +338,16 @@ CASES = [
         "encoder.sonar_near_m: set encoder.sonar",
     ),
     Case(
+        "sonar clear at its near threshold",
+        _train("encoder.sonar=[6]", "encoder.sonar_clear_m=0.4"),
+        "encoder.sonar_clear_m: must be in (0.4, 5] m: above encoder.sonar_near_m",
+    ),
+    Case(
+        "sonar clear without a sonar",
+        _train("encoder.sonar_clear_m=0.6"),
+        "encoder.sonar_clear_m: set encoder.sonar",
+    ),
+    Case(
         "sonar with a noisy laser",
         _train("encoder.sonar=[6]", "laser.noise_std_m=0.01"),
         "encoder.sonar: the sonar",

@@ -61,6 +61,9 @@ class EncoderConfig:
     # reads below sonar_near_m, else CLEAR: twice the states. None: no sonar, the paper's states.
     sonar: tuple[int, ...] | None = None
     sonar_near_m: float | None = None  # [m] from the transducer; None: SONAR_NEAR_M with a sonar
+    # Ours (issue 15): hysteresis. Once NEAR, the region stays NEAR until every transducer reads above
+    # this [m] (> sonar_near_m); an episode starts from the plain threshold. None: no hysteresis.
+    sonar_clear_m: float | None = None
 
     @property
     def sonar_near(self) -> float:
@@ -333,7 +336,8 @@ def _validate_encoder(enc: EncoderConfig) -> None:
 
 def _validate_sonar(enc: EncoderConfig) -> None:
     if enc.sonar is None:
-        _check(enc.sonar_near_m is None, "encoder.sonar_near_m", "set encoder.sonar too (which transducers)")
+        for key, value in (("sonar_near_m", enc.sonar_near_m), ("sonar_clear_m", enc.sonar_clear_m)):
+            _check(value is None, f"encoder.{key}", "set encoder.sonar too (which transducers)")
         return
     n = len(P3DX_SONAR_POSES)
     t = list(enc.sonar)
@@ -346,6 +350,9 @@ def _validate_sonar(enc: EncoderConfig) -> None:
         "encoder.sonar_near_m",
         f"must be in ({lo:g}, {hi:g}] m, the sonar's range, got {enc.sonar_near:g}",
     )
+    if enc.sonar_clear_m is not None:
+        above = " m: above encoder.sonar_near_m, within the sonar's range (or left out: no hysteresis)"
+        _range(enc.sonar_clear_m, enc.sonar_near, hi, "encoder.sonar_clear_m", open_lo=True, unit=above)
 
 
 def _validate_body(cfg: Config) -> None:

@@ -291,18 +291,22 @@ def _sonar_class(
     res: float, origin_x: float, origin_y: float, x: float, y: float, theta: float, sonar: Any,
     region_min: np.ndarray,
 ) -> int:  # fmt: skip
-    """1 (near) if a transducer of ``sonar`` reads below near_m at (x, y, theta), else 0 (clear): each a laser
-    of one beam from its own pose, LOW below near_m, in the sonar's layer. ``sonar`` = (that layer's free
-    radius, on the laser's frame; origins (K, 2) [m], cos, sin (K,), region [0], max range, near_m, buf)."""
-    free, origins, sonar_cos, sonar_sin, one_region, max_range_m, near_m, one_class = sonar
+    """1 (near) if a transducer of ``sonar`` reads below near_m at (x, y, theta), else 2 (between) if one
+    reads at most clear_m > near_m, else 0 (clear): each a laser of one beam from its own pose, LOW below
+    near_m, HIGH above clear_m, in the sonar's layer. ``sonar`` = (that layer's free radius, on the laser's
+    frame; origins (K, 2) [m], cos, sin (K,), region [0], max range, near_m, clear_m, buf)."""
+    free, origins, sonar_cos, sonar_sin, one_region, max_range_m, near_m, clear_m, one_class = sonar
+    out = 0
     for k in range(origins.shape[0]):
         _classify_one(
             free, res, origin_x, origin_y, x, y, theta, origins[k], sonar_cos[k : k + 1],
-            sonar_sin[k : k + 1], one_region, max_range_m, near_m, near_m, region_min, one_class,
+            sonar_sin[k : k + 1], one_region, max_range_m, near_m, clear_m, region_min, one_class,
         )  # fmt: skip
         if one_class[0] == 0:
             return 1
-    return 0
+        if one_class[0] == 1 and clear_m > near_m:  # without hysteresis a reading of near_m is clear
+            out = 2
+    return out
 
 
 @njit(cache=True, inline="always")

@@ -12,7 +12,9 @@ traced by the laser's own ray walk (``sim/_kernels._trace``) in the sonar's own 
 (another Pioneer's 0.22 m body; ``sim/worldfile`` finds the height, ``sim/layers`` the layer).
 
 A region of transducers reads *near* when its smallest reading is below ``near_m``, else *clear*: one
-extra binary digit of the state, for the corner the laser cannot see.
+extra binary digit of the state, for the corner the laser cannot see. With ``clear_m`` (hysteresis) a
+smallest reading within [near_m, clear_m] is *between*: the sensor's part of a Schmitt trigger, memoryless
+here; the task, which knows the last state and where an episode starts, keeps the bit's value there.
 """
 
 from __future__ import annotations
@@ -51,6 +53,7 @@ P3DX_SONAR_POSES: tuple[tuple[float, float, float], ...] = (
 P3DX_SONAR_MIN_RANGE_M = 0.1  # p3dxsonar view [0.1 5.0 30]: range min [m]
 P3DX_SONAR_MAX_RANGE_M = 5.0  # range max [m]
 NEAR, CLEAR = 1, 0  # the region's two classes; CLEAR is 0, so a clear reading adds nothing to the state
+BETWEEN = 2  # with clear_m: the smallest reading within [near_m, clear_m], the bit keeps its last value
 
 
 @dataclass(frozen=True)
@@ -61,6 +64,7 @@ class SonarRegion:
     near_m: float  # near: the smallest reading is below this [m]
     min_range_m: float = P3DX_SONAR_MIN_RANGE_M
     max_range_m: float = P3DX_SONAR_MAX_RANGE_M
+    clear_m: float | None = None  # hysteresis: BETWEEN up to this [m] (> near_m); None: NEAR or CLEAR only
 
     def __post_init__(self) -> None:
         n = len(P3DX_SONAR_POSES)
@@ -78,6 +82,10 @@ class SonarRegion:
             raise WallfollowError(
                 f"sonar near_m must be in ({self.min_range_m}, {self.max_range_m}] m, got {self.near_m}"
             )
+        if self.clear_m is not None and not (self.near_m < self.clear_m <= self.max_range_m):
+            raise WallfollowError(
+                f"sonar clear_m must be in ({self.near_m}, {self.max_range_m}] m, got {self.clear_m}"
+            )
 
     @cached_property
     def origins_m(self) -> FloatArray:
@@ -92,15 +100,22 @@ class SonarRegion:
     def kernel_args(self) -> tuple[Any, ...]:
         """The transducers' part of the kernels' sonar group (``sim/_kernels._sonar_class``; the World puts
         its sonar layer in front): (origins (K, 2) [m], cos (K,), sin (K,)
-        of the headings, the one beam's region [0], max range [m], near_m [m], a (1,) class buffer). Each
-        transducer is a one-beam laser at its own pose, its region LOW below near_m: the minimum range
-        only floors a reading below near_m, so the class does not need it."""
+        of the headings, the one beam's region [0], max range [m], near_m [m], clear_m [m] (near_m without
+        hysteresis), a (1,) class buffer). Each transducer is a one-beam laser at its own pose, its region
+        LOW below near_m, HIGH above clear_m: the minimum range only floors a reading below near_m, so the
+        class does not need it."""
         yaw = np.radians(self.yaws_deg)
         region = np.zeros(1, dtype=np.int64)
         buffer = np.zeros(1, dtype=np.int8)
-        return (self.origins_m, np.cos(yaw), np.sin(yaw), region, self.max_range_m, self.near_m, buffer)
+        clear_m = self.near_m if self.clear_m is None else self.clear_m
+        cos, sin = np.cos(yaw), np.sin(yaw)
+        return (self.origins_m, cos, sin, region, self.max_range_m, self.near_m, clear_m, buffer)
 
     def classify_readings(self, readings_m: FloatArray) -> NDArray[np.int8]:
-        """Class (N,) of full readings (N, K): NEAR if the smallest is below ``near_m``, else CLEAR."""
-        out: NDArray[np.int8] = np.where(readings_m.min(axis=1) < self.near_m, NEAR, CLEAR).astype(np.int8)
+        """Class (N,) of full readings (N, K): NEAR if the smallest is below ``near_m``, BETWEEN if it is
+        at most ``clear_m`` (with hysteresis), else CLEAR."""
+        smallest = readings_m.min(axis=1)
+        out: NDArray[np.int8] = np.where(smallest < self.near_m, NEAR, CLEAR).astype(np.int8)
+        if self.clear_m is not None:
+            out[(smallest >= self.near_m) & (smallest <= self.clear_m)] = BETWEEN
         return out

@@ -45,9 +45,9 @@ class World:
         cycle_s: control cycle [s].
         body_grid: what the robot's body collides with, on the frame of ``grid`` (None: ``grid``); a
             table's top may be above the laser, its legs in the way of the body.
-        sonar: transducers of the Pioneer's sonar ring read as one more region (near / clear), the last
-            column of the classes (None: none; the fast path then runs the laser's code alone). It needs
-            a noise-free laser (its class comes from the fast path).
+        sonar: transducers of the Pioneer's sonar ring read as one more region (near / clear, or between
+            with its ``clear_m``), the last column of the classes (None: none; the fast path then runs the
+            laser's code alone). It needs a noise-free laser (its class comes from the fast path).
         sonar_grid: what the sonar sees, on the frame of ``grid`` (None: ``grid``); its rays run lower
             than the laser's and meet another Pioneer's 0.22 m body, which the laser passes over.
     """
@@ -290,7 +290,8 @@ class World:
 
     def classify(self, regions: RangeRegions, robots: IndexArray | None = None) -> ClassArray:
         """Range class of each region's minimum range (N, regions), by the fast path (noise-free laser),
-        and the sonar's class (0 clear, 1 near) as a last column if the world has a sonar.
+        and the sonar's class (0 clear, 1 near, 2 between with hysteresis) as a last column if the world has
+        a sonar.
 
         With ``robots`` (indices), only their rows are computed; the other rows are 0.
         """

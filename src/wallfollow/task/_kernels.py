@@ -5,11 +5,13 @@ checks, the per-robot ones without numba's runtime. :func:`rule_one` (a step) an
 episode's start) are called both by the batched :func:`task_rules` and :func:`begin_tracks` here and by the
 compiled episodes of ``run/_kernels.py``, so the rules exist once.
 
-``rules`` = (powers, reward_classes, rewards, stall_reward, good, high, lost_states, max_states): the
-encoder's digit weights 3**i, the reward region's class of every state, the eq. 3 table
-``rewards[s2, a, was_good]``, the stall reward, the GOOD and HIGH class codes, and the HIGH readings in a
-row that lose the wall and the states that cap an episode. ``tracks`` = (was_good, high_run, steps,
-states, xy, distance_m): each robot's episode so far, updated in place.
+``rules`` = (powers, reward_classes, rewards, stall_reward, good, high, lost_states, max_states, held,
+between): the encoder's digit weights 3**i, the reward region's class of every state, the eq. 3 table
+``rewards[s2, a, was_good]``, the stall reward, the GOOD and HIGH class codes, the HIGH readings in a
+row that lose the wall and the states that cap an episode, and the column of the classes (the sonar's with
+hysteresis; -1: none) whose class ``between`` keeps the digit of the robot's last state (CLEAR, 0, at an
+episode's start). ``tracks`` = (was_good, high_run, steps, states, xy, distance_m): each robot's episode so
+far, updated in place.
 """
 
 from __future__ import annotations
@@ -45,6 +47,19 @@ def _inner(fn: _F) -> _F:
 RUNNING, STALL, LOST_WALL, TIME = 0, 1, 2, 3  # end codes; stall and lost wall terminate, time truncates
 
 
+@njit(cache=True, boundscheck=True, inline="always")
+def _state(n: int, classes: np.ndarray, powers: np.ndarray, held: int, between: int, last: int) -> int:
+    """Robot n's state ``sum_r class_r * powers[r]``, column ``held`` reading ``between`` taking its digit
+    from state ``last`` (-1: none, an episode's start: 0). A Schmitt trigger, its memory the state."""
+    s = 0
+    for r in range(classes.shape[1]):
+        c = int(classes[n, r])
+        if r == held and c == between:
+            c = 0 if last < 0 else int(last // powers[r]) % 3
+        s += c * powers[r]
+    return s
+
+
 @_inner
 def rule_one(
     n: int,
@@ -57,11 +72,9 @@ def rule_one(
 ) -> tuple[int, float, int]:
     """Robot n after a step with action a: (state from its region classes, reward, end code), and its
     tracks advanced (reward region GOOD, run of HIGH readings, step count, state, distance travelled)."""
-    powers, reward_classes, rewards, stall_reward, good, high, lost_states, max_states = rules
+    powers, reward_classes, rewards, stall_reward, good, high, lost_states, max_states, held, between = rules
     was_good, high_run, steps, states, xy, distance_m = tracks
-    s2 = 0
-    for r in range(classes.shape[1]):
-        s2 += classes[n, r] * powers[r]
+    s2 = _state(n, classes, powers, held, between, states[n])
     reward = stall_reward if stalled[n] else rewards[s2, a, 1 if was_good[n] else 0]
     rc = reward_classes[s2]
     was_good[n] = rc == good
@@ -109,13 +122,12 @@ def task_rules(
 def begin_one(
     n: int, classes: np.ndarray, poses: np.ndarray, rules: tuple[Any, ...], tracks: tuple[Any, ...]
 ) -> int:
-    """Robot n at the start of an episode, sensed into ``classes[n]`` at ``poses[n]``: its first state,
-    and its tracks reset (no steps, no distance, the reward region GOOD or not, no run of HIGH)."""
+    """Robot n at the start of an episode, sensed into ``classes[n]`` at ``poses[n]``: its first state (a
+    held column reading ``between`` counts as 0), and its tracks reset (no steps, no distance, the reward
+    region GOOD or not, no run of HIGH)."""
     powers, reward_classes, good = rules[0], rules[1], rules[4]
     was_good, high_run, steps, states, xy, distance_m = tracks
-    s = 0
-    for r in range(classes.shape[1]):
-        s += classes[n, r] * powers[r]
+    s = _state(n, classes, powers, rules[8], rules[9], -1)  # nothing of the last episode
     states[n] = s
     steps[n] = 0
     distance_m[n] = 0.0

@@ -8,6 +8,8 @@ R3 = [15, 75) (front left) and R4 = [75, 135] (left, the wall side): the reward 
 With ``encoder.sonar`` (ours, issue 15) the sonar region is one more, binary digit above the laser's:
 ``s = laser state + 3**regions * near`` (162 states for the paper's regions). The laser state is
 ``s % 3**regions``, a clear sonar leaves it unchanged, and the reward reads the laser regions alone.
+With ``encoder.sonar_clear_m`` (hysteresis) the sonar's column may read BETWEEN its thresholds; its digit
+is then the last state's, CLEAR at an episode's start: the task's rules (``task/_kernels``) keep it.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ from numpy.typing import NDArray
 
 from wallfollow.config import EncoderConfig
 from wallfollow.sim.laser import RangeRegions
-from wallfollow.sim.sonar import SonarRegion
+from wallfollow.sim.sonar import BETWEEN, SonarRegion
 
 LOW, GOOD, HIGH = 0, 1, 2
 CLASS_NAMES = ("LOW", "GOOD", "HIGH")
@@ -32,7 +34,12 @@ class StateEncoder:
             tuple(cfg.region_bounds_deg), cfg.distance_m - cfg.tolerance_m, cfg.distance_m + cfg.tolerance_m
         )
         self.n_regions = self.regions.n_regions
-        self.sonar = None if cfg.sonar is None else SonarRegion(tuple(cfg.sonar), cfg.sonar_near)
+        sonar = None if cfg.sonar is None else tuple(cfg.sonar)
+        self.sonar = None if sonar is None else SonarRegion(sonar, cfg.sonar_near, clear_m=cfg.sonar_clear_m)
+        # The classes' column that keeps its last digit where it reads BETWEEN: the sonar's with
+        # hysteresis, else none (-1).
+        held = self.sonar is not None and self.sonar.clear_m is not None
+        self.held_column = self.n_regions if held else -1
         self.n_laser_states = 3**self.n_regions
         self.n_states = self.n_laser_states * (1 if self.sonar is None else 2)
         self.reward_region = cfg.reward_region - 1  # 0-based
@@ -43,7 +50,10 @@ class StateEncoder:
         self.reward_classes: NDArray[np.int64] = (laser_states // 3**self.reward_region) % 3
 
     def encode(self, classes: NDArray[np.int8]) -> NDArray[np.int64]:
-        """State indices (N,) of classes (N, regions [+ 1 for the sonar])."""
+        """State indices (N,) of classes (N, regions [+ 1 for the sonar]). A sonar reading BETWEEN has no
+        state without the last one (the task's rules give it), so it is refused."""
+        if self.held_column >= 0 and bool((classes[:, self.held_column] == BETWEEN).any()):
+            raise ValueError("a sonar class BETWEEN its thresholds needs the last state: the task's rules")
         out: NDArray[np.int64] = classes.astype(np.int64) @ self.powers
         return out
 

@@ -21,6 +21,7 @@ from wallfollow.config import Config
 from wallfollow.sim.laser import LaserSpec
 from wallfollow.sim.maps import LoadedMap, load_map
 from wallfollow.sim.robot import RobotModel
+from wallfollow.sim.sonar import BETWEEN
 from wallfollow.sim.starts import StartSampler
 from wallfollow.sim.world import Commands, World
 from wallfollow.task import _kernels
@@ -121,7 +122,8 @@ class WallFollowTasks:
     ## Observation Space
     Discrete(3^regions), 81 for the paper: each laser region's minimum range as LOW (< 0.5 m),
     GOOD (0.5-1.0 m) or HIGH (> 1.0 m), ``s = sum_i class_i 3^i``; twice that with ``encoder.sonar``, the
-    sonar region's near (1) or clear (0) the highest digit, of weight 3^regions.
+    sonar region's near (1) or clear (0) the highest digit, of weight 3^regions; with
+    ``encoder.sonar_clear_m`` it stays near until the transducers read above that (clear at a reset).
 
     ## Rewards
     Eq. 3 of the paper (see ``reward.py``): -10 stall, -1 any LOW, +2 reward region GOOD and forward,
@@ -191,7 +193,7 @@ class WallFollowTasks:
         # The rules' constants and each robot's episode so far, as the compiled rules take them.
         self._rules = (
             self._powers, self.encoder.reward_classes, self.rewards, float(self.stall_reward), GOOD, HIGH,
-            self.lost_states, self.max_states,
+            self.lost_states, self.max_states, self.encoder.held_column, BETWEEN,
         )  # fmt: skip
         self._tracks = (self.was_good, self.high_run, self.steps, self.states, self._xy, self.distance_m)
 
