@@ -47,19 +47,6 @@ def _inner(fn: _F) -> _F:
 RUNNING, STALL, LOST_WALL, TIME = 0, 1, 2, 3  # end codes; stall and lost wall terminate, time truncates
 
 
-@njit(cache=True, boundscheck=True, inline="always")
-def _state(n: int, classes: np.ndarray, powers: np.ndarray, held: int, between: int, last: int) -> int:
-    """Robot n's state ``sum_r class_r * powers[r]``, column ``held`` reading ``between`` taking its digit
-    from state ``last`` (-1: none, an episode's start: 0). A Schmitt trigger, its memory the state."""
-    s = 0
-    for r in range(classes.shape[1]):
-        c = int(classes[n, r])
-        if r == held and c == between:
-            c = 0 if last < 0 else int(last // powers[r]) % 3
-        s += c * powers[r]
-    return s
-
-
 @_inner
 def rule_one(
     n: int,
@@ -74,7 +61,12 @@ def rule_one(
     tracks advanced (reward region GOOD, run of HIGH readings, step count, state, distance travelled)."""
     powers, reward_classes, rewards, stall_reward, good, high, lost_states, max_states, held, between = rules
     was_good, high_run, steps, states, xy, distance_m = tracks
-    s2 = _state(n, classes, powers, held, between, states[n])
+    s2 = 0  # sum_r class_r * powers[r]; a held column reading ``between`` keeps the last state's digit
+    for r in range(classes.shape[1]):
+        c = classes[n, r]
+        if r == held and c == between:  # a Schmitt trigger, its memory the state
+            c = (states[n] // powers[r]) % 3
+        s2 += c * powers[r]
     reward = stall_reward if stalled[n] else rewards[s2, a, 1 if was_good[n] else 0]
     rc = reward_classes[s2]
     was_good[n] = rc == good
@@ -127,7 +119,11 @@ def begin_one(
     region GOOD or not, no run of HIGH)."""
     powers, reward_classes, good = rules[0], rules[1], rules[4]
     was_good, high_run, steps, states, xy, distance_m = tracks
-    s = _state(n, classes, powers, rules[8], rules[9], -1)  # nothing of the last episode
+    held, between = rules[8], rules[9]
+    s = 0  # as rule_one's, a held column reading ``between`` counting as 0: nothing of the last episode
+    for r in range(classes.shape[1]):
+        if not (r == held and classes[n, r] == between):
+            s += classes[n, r] * powers[r]
     states[n] = s
     steps[n] = 0
     distance_m[n] = 0.0
