@@ -84,27 +84,30 @@ def test_robust_differs_from_paper_only_where_marked() -> None:
 
 
 def test_generalist_differs_from_robust_only_where_marked() -> None:
-    """generalist.toml changes exactly the keys marked CHANGED and adds one stage marked ADDED: 1000
-    episodes on generated buildings 0-199, which validation expands into 200 stages of 5, all trained on
-    maps disjoint from the test set; every change names a measurement (M1, M2, ...) that the header gives."""
+    """generalist.toml changes exactly the keys marked CHANGED and adds one stage marked ADDED: 2000
+    episodes on generated buildings 0-399, which validation expands into 400 stages of 5, all trained on
+    maps disjoint from the test set; every change names the measurements (M1, M2, ...) the header gives."""
     robust, generalist = load_config("robust"), load_config("generalist")
     assert generalist.stages[:2] == robust.stages
     added = generalist.stages[2:]
-    assert [s.world for s in added] == [f"generated:{i}" for i in range(200)]
+    assert [s.world for s in added] == [f"generated:{i}" for i in range(400)]
     stages = {(s.episodes, s.epsilon, s.starts, s.replay_probes, s.replay_probe_s) for s in added}
-    assert stages == {(5, 0.05, "failure_replay", 5, 300.0)}
+    assert stages == {(5, 0.1, "failure_replay", 5, 300.0)}
     head = dataclasses.replace(generalist, stages=robust.stages)
     a, b = _flat(to_dict(robust, keep_none=True)), _flat(to_dict(head, keep_none=True))
     assert a.keys() == b.keys()
     differing = {k for k in a if a[k] != b[k]}
     text = builtin_config_path("generalist").read_text(encoding="utf-8")
     assert differing == _keys_marked_changed(text) | {"name"}
-    assert {"agent.gamma", "policy_snapshots", "reward.variant", "encoder.sonar"} <= differing
+    shipped = {"agent.gamma", "policy_snapshots", "reward.variant", "encoder.sonar", "encoder.sonar_clear_m"}
+    assert shipped <= differing
     assert text.count("# ADDED") == 1 and "[[stages]]                     # ADDED" in text
     marked = [line for line in text.splitlines() if "# CHANGED" in line or "# ADDED" in line]
-    labels = [re.search(r"\((M\d)\)", line) for line in marked]
-    assert len(marked) == 6 and all(labels)
-    assert all(re.search(rf"^# {m.group(1)} ", text, re.MULTILINE) for m in labels if m)
+    labels = [re.search(r"\((M\d(?:, M\d)*)\)", line) for line in marked]
+    assert len(marked) == 7 and all(labels)
+    named = {m for found in labels if found for m in found.group(1).split(", ")}
+    assert named == {f"M{i}" for i in range(1, 7)}
+    assert all(re.search(rf"^# {m} ", text, re.MULTILINE) for m in named)
 
 
 @pytest.mark.parametrize(

@@ -31,7 +31,7 @@ def run_reproduce(out: Path, jobs: int, configs: str = "paper,robust") -> int:
 def tiny_generalist(folder: Path) -> Path:
     """generalist.toml with its generated stage cut to 2 maps of 2 episodes and one 10 s probe each."""
     text = builtin_config_path("generalist").read_text(encoding="utf-8")
-    cuts = (('"generated:0-199"', '"generated:0-1"'), ("episodes = 1000", "episodes = 4"),
+    cuts = (('"generated:0-399"', '"generated:0-1"'), ("episodes = 2000", "episodes = 4"),
             ("replay_probes = 5", "replay_probes = 1"), ("replay_probe_s = 300.0", "replay_probe_s = 10.0"),
             ("max_episode_s = 120.0", "max_episode_s = 10.0"))  # fmt: skip
     for old, new in cuts:

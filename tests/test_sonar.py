@@ -305,7 +305,7 @@ def test_gymnasium_observation_space_grows_with_the_sonar() -> None:
 
 def test_the_sonar_sweep_adds_only_the_sonar_to_robust_and_to_the_generalist() -> None:
     """unseen_sonar: robust and the generalist as it was before the sonar (unseen_generalist's), each
-    alone and with transducers 6 and 7; the last is the shipped generalist."""
+    alone and with transducers 6 and 7; the last is the generalist before unseen_combined's changes (M6)."""
     path = Path(runs.__file__).parents[1] / "configs" / "sweeps" / "unseen_sonar.toml"
     configs = load_sweep(path).configs
     pairs = [("robust, laser only", "robust, laser + sonar 6, 7 (near < 0.4 m)"),
@@ -317,6 +317,9 @@ def test_the_sonar_sweep_adds_only_the_sonar_to_robust_and_to_the_generalist() -
         assert dataclasses.replace(sonar, encoder=plain.encoder) == plain
     assert configs[("robust", "robust, laser only")] == load_config("robust")
     generalist = configs[("robust", "generalist (laser + sonar 6, 7)")]
-    assert dataclasses.replace(generalist, name="generalist") == load_config("generalist")
+    combined = load_sweep(path.with_name("unseen_combined.toml")).configs
+    assert dataclasses.replace(generalist, name="x") == dataclasses.replace(
+        combined[("robust", "generalist before M6")], name="x"
+    )
     earlier = load_sweep(path.with_name("unseen_generalist.toml")).configs[("robust", "generalist")]
     assert configs[("robust", "generalist without the sonar")] == earlier

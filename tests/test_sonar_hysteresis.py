@@ -28,8 +28,9 @@ PAPER_REGIONS = RangeRegions((-45.0, -15.0, 15.0, 75.0, 135.0), 0.5, 1.0)
 NEAR_M, CLEAR_M = 0.4, 0.6  # [m]
 
 
-def _generalist(*extra: str) -> Config:
-    return apply_overrides(load_config("generalist"), list(extra))
+def _sonar(*extra: str) -> Config:
+    """robust with the generalist's sonar region (transducers 6 and 7, NEAR below 0.4 m), no hysteresis."""
+    return apply_overrides(load_config("robust"), ["encoder.sonar=[6, 7]", *extra])
 
 
 def schmitt(readings_m: np.ndarray, near_m: float, clear_m: float | None) -> np.ndarray:
@@ -47,13 +48,14 @@ def schmitt(readings_m: np.ndarray, near_m: float, clear_m: float | None) -> np.
 
 
 def test_the_key_is_checked_and_left_out_by_default() -> None:
-    plain = load_config("generalist")
+    plain = _sonar()
     assert plain.encoder.sonar_clear_m is None and "sonar_clear_m" not in to_toml(plain)
+    assert load_config("generalist").encoder.sonar_clear_m == 0.5  # what the generalist ships with (M6)
     assert StateEncoder(plain.encoder).held_column == -1
-    assert _generalist("encoder.sonar_clear_m=0.6").encoder.sonar_clear_m == CLEAR_M
+    assert _sonar("encoder.sonar_clear_m=0.6").encoder.sonar_clear_m == CLEAR_M
     for bad in ("0.4", "0.3", "5.5"):
         with pytest.raises(WallfollowError, match=r"encoder\.sonar_clear_m.*above encoder\.sonar_near_m"):
-            _generalist(f"encoder.sonar_clear_m={bad}")
+            _sonar(f"encoder.sonar_clear_m={bad}")
     with pytest.raises(WallfollowError, match=r"encoder\.sonar_clear_m.*set encoder\.sonar too"):
         apply_overrides(load_config("robust"), ["encoder.sonar_clear_m=0.6"])
     with pytest.raises(WallfollowError, match="clear_m"):
@@ -86,7 +88,7 @@ def test_fast_class_reads_between_as_the_full_readings_do_and_near_as_without_hy
 
 
 def test_the_rules_keep_the_bit_between_the_thresholds_and_a_start_inherits_nothing() -> None:
-    tasks = WallFollowTasks(_generalist("encoder.sonar_clear_m=0.6"), "small_room", 60.0, 1)
+    tasks = WallFollowTasks(_sonar("encoder.sonar_clear_m=0.6"), "small_room", 60.0, 1)
     poses, rules, tracks = tasks.kernel_args()[4], tasks.kernel_args()[11], tasks.kernel_args()[12]
     laser = [GOOD, GOOD, GOOD, GOOD]  # R1..R4, digits of weight 1, 3, 9, 27: laser state 40
     one = np.zeros(1, dtype=np.int64)
@@ -114,7 +116,7 @@ def test_the_rules_keep_the_bit_between_the_thresholds_and_a_start_inherits_noth
 def test_rollouts_follow_a_schmitt_trigger_on_the_readings(clear_m: float | None) -> None:
     """Compiled greedy rollouts, the stepwise Python loop and the oracle on the recorded poses agree; with
     clear_m the bit differs from the plain threshold's on some steps, without it never."""
-    cfg = _generalist() if clear_m is None else _generalist(f"encoder.sonar_clear_m={clear_m}")
+    cfg = _sonar() if clear_m is None else _sonar(f"encoder.sonar_clear_m={clear_m}")
     rng = np.random.default_rng(5)
     qs = rng.choice([0.0, 0.0, 1.0, -1.0], size=(2, 162, 3))
     qs[0] = 0.0
@@ -136,7 +138,7 @@ def test_rollouts_follow_a_schmitt_trigger_on_the_readings(clear_m: float | None
 
 def test_the_gymnasium_env_keeps_the_bit_as_the_oracle_does() -> None:
     """Forward while clear, left while near: the env's observations hold near through the band."""
-    env = WallFollowEnv(config=_generalist("encoder.sonar_clear_m=0.6"), world="small_room")
+    env = WallFollowEnv(config=_sonar("encoder.sonar_clear_m=0.6"), world="small_room")
     held = 0
     for seed in range(3):
         states, poses = [int(env.reset(seed=seed)[0])], [env.task.pose.copy()]

@@ -287,15 +287,19 @@ def test_callers_can_override_bases_seeds_and_the_evaluation(tmp_path: Path) -> 
         load_sweep(path, base_overrides=["agent.gama=0.5"])
 
 
-def test_the_generalist_sweep_variant_is_the_generalist_config_but_its_sonar() -> None:
-    """unseen_generalist's "generalist" variant (robust plus its changes) is configs/generalist.toml but
-    for the sonar region it took later (unseen_sonar), so the sweep measured the shipped config's changes
-    and not a look-alike's."""
-    path = Path(wallfollow.run.train.__file__).parents[1] / "configs" / "sweeps" / "unseen_generalist.toml"
-    cfg = load_sweep(path).configs[("robust", "generalist")]
+def test_the_generalist_sweep_variants_are_the_generalist_config_as_it_was_and_is() -> None:
+    """unseen_generalist's "generalist" variant (robust plus its changes) is unseen_combined's generalist
+    before M6 but for the sonar region it took later (unseen_sonar), and unseen_combined's last variant is
+    configs/generalist.toml, so the sweeps measured the shipped config's changes and not a look-alike's."""
+    folder = Path(wallfollow.run.train.__file__).parents[1] / "configs" / "sweeps"
+    cfg = load_sweep(folder / "unseen_generalist.toml").configs[("robust", "generalist")]
+    combined = load_sweep(folder / "unseen_combined.toml").configs
+    before = combined[("robust", "generalist before M6")]
+    assert before.encoder.sonar == (6, 7) and cfg.encoder.sonar is None
+    assert dataclasses.replace(cfg, name=before.name, encoder=before.encoder) == before
     shipped = load_config("generalist")
-    assert shipped.encoder.sonar == (6, 7) and cfg.encoder.sonar is None
-    assert dataclasses.replace(cfg, name="generalist", encoder=shipped.encoder) == shipped
+    assert dataclasses.replace(combined[("robust", "generalist")], name="generalist") == shipped
+    assert shipped.encoder.sonar_clear_m == 0.5 and before.encoder.sonar_clear_m is None
 
 
 def test_a_sweep_over_several_worlds_has_a_table_over_all_of_them(tmp_path: Path) -> None:

@@ -139,8 +139,8 @@ def test_work_bounds_every_episode_probe_and_rollout_by_its_cap(tmp_path: Path) 
     replay = StageConfig("replay", "small_room", 3, 0.1, 10.0, "failure_replay", 4, 30.0, 2.0)
     longer = dataclasses.replace(spec, cfg=dataclasses.replace(spec.cfg, stages=(*spec.cfg.stages, replay)))
     assert longer.work_s == spec.work_s + 2 * (3 * 10.0 + 4 * 30.0)
-    # What the longest-first order is for: a generalist's 5 seeds outlast a 20-seed robust sweep trial,
+    # What the longest-first order is for: a generalist's 4 seeds outlast a 20-seed robust sweep trial,
     # though they count fewer episodes.
-    general = TrialSpec(load_config("generalist"), tuple(range(5)), "g", spec.points, "test")
+    general = TrialSpec(load_config("generalist"), tuple(range(4)), "g", spec.points, "test")
     robust = TrialSpec(load_config("robust"), tuple(range(20)), "r", spec.points, "test")
     assert general.work_s > robust.work_s and general.units < robust.units

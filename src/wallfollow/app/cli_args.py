@@ -31,7 +31,8 @@ WORLD_NAMES = ("small_room", "office", "hospital")
 CONFIG_NAMES = ("paper", "robust", "generalist")
 SWEEP_NAMES = (
     "algorithms", "failure_replay", "gamma_lambda", "no_turn_reward", "regions", "unseen_arc",
-    "unseen_epsilon", "unseen_gamma", "unseen_generalist", "unseen_generated", "unseen_sonar", "unseen_turns",
+    "unseen_combined", "unseen_epsilon", "unseen_gamma", "unseen_generalist", "unseen_generated",
+    "unseen_sonar", "unseen_turns",
 )  # fmt: skip
 
 
