@@ -115,7 +115,11 @@ def test_a_sampler_takes_anothers_results_only_when_they_would_be_its_own() -> N
     occ[42:158, 42:198] = False
     grid = OccupancyGrid(occ, RES_M, (-6.0, -5.0))
     like = StartSampler(grid, 0.75)
-    assert StartSampler(grid, 0.75, homes_m=((0.0, 0.0),), like=like)._same is like  # a home in the room
+    inner = StartSampler(grid, 0.75, homes_m=((0.0, 0.0),), like=like)
+    assert inner._same is like  # a home in the room
+    assert "enclosed" not in vars(inner)  # taken as like's without a second labelling
+    assert np.array_equal(inner.enclosed, like.enclosed)  # and that is what it would have found
+    assert _same_bytes(inner.candidates, naive_starts.start_poses(grid, 0.75, 0.05, 0.4, None, ((0.0, 0.0),)))
     twin = OccupancyGrid(occ.copy(), RES_M, (-6.0, -5.0))
     for other in (StartSampler(grid, 0.75, 0.1, like=like), StartSampler(twin, 0.75, like=like)):
         assert other._same is None

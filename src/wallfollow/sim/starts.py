@@ -75,7 +75,25 @@ class StartSampler:
         same_args = (o.distance_m, o.tolerance_m, o.min_clearance_m) == (
             self.distance_m, self.tolerance_m, self.min_clearance_m
         )  # fmt: skip
-        return o if same_args and np.array_equal(o.enclosed, self.enclosed) else None
+        if not same_args:
+            return None
+        return o if self._homes_add_nothing(o) or np.array_equal(o.enclosed, self.enclosed) else None
+
+    def _homes_add_nothing(self, o: StartSampler) -> bool:
+        """Whether this sampler's enclosed cells are ``o``'s without computing them: no outside cells, ``o``
+        has no homes, and every home of this one on a free cell of the grid lies in ``o``'s enclosed cells
+        already (a home frees only its own part, and an enclosed part is free of the outside already). A
+        map's generator picks its robot's pose from such a sampler, so its map's own sampler (the pose its
+        home) needs no second labelling."""
+        if self.outside is not None or o.outside is not None or o.homes_m:
+            return False
+        if not self.homes_m:
+            return True
+        hx, hy = self.grid.world_to_cell(*np.asarray(self.homes_m, dtype=np.float64).T)
+        at = self.grid.contains(hx, hy)
+        hx, hy = hx[at], hy[at]
+        on_free = ~self.grid.occupied[hy, hx]
+        return bool(o.enclosed[hy[on_free], hx[on_free]].all())
 
     @cached_property
     def obstacles(self) -> BoolArray:
