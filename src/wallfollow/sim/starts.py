@@ -87,13 +87,16 @@ class StartSampler:
         home) needs no second labelling."""
         if self.outside is not None or o.outside is not None or o.homes_m:
             return False
-        if not self.homes_m:
-            return True
-        hx, hy = self.grid.world_to_cell(*np.asarray(self.homes_m, dtype=np.float64).T)
-        at = self.grid.contains(hx, hy)
-        hx, hy = hx[at], hy[at]
+        hy, hx = self._home_cells
         on_free = ~self.grid.occupied[hy, hx]
         return bool(o.enclosed[hy[on_free], hx[on_free]].all())
+
+    @cached_property
+    def _home_cells(self) -> tuple[IntArray, IntArray]:
+        """(row, column) of the cells of ``homes_m`` that lie on the grid."""
+        hx, hy = self.grid.world_to_cell(*np.asarray(self.homes_m, dtype=np.float64).reshape(-1, 2).T)
+        inside = self.grid.contains(hx, hy)
+        return hy[inside], hx[inside]
 
     @cached_property
     def obstacles(self) -> BoolArray:
@@ -119,10 +122,9 @@ class StartSampler:
         exterior = np.asarray(reached[labels], dtype=np.bool_)
         if self.homes_m:
             parts, m = (labels, n) if self.outside is None else ndimage.label(free, _FOUR_CONNECTED)
-            hx, hy = self.grid.world_to_cell(*np.asarray(self.homes_m, dtype=np.float64).T)
-            at_home = self.grid.contains(hx, hy)
+            hy, hx = self._home_cells
             home = np.zeros(m + 1, dtype=np.bool_)
-            home[parts[hy[at_home], hx[at_home]]] = True
+            home[parts[hy, hx]] = True
             home[0] = False
             exterior &= ~home[parts]
         return free & ~exterior
